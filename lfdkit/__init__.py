@@ -1,0 +1,62 @@
+"""lfdkit: robot learning from demonstration with Gaussian processes.
+
+Public API::
+
+    lfdkit.build(kind, mapping)      # any registered component from a task-file mapping
+    lfdkit.load_task(path)           # a validated task (raises SpecError with FILE:LINE:COL)
+    lfdkit.run(task, out=DIR)        # the whole pipeline; returns the report dict
+    lfdkit.load_policy(DIR/"policy") # a saved policy
+    lfdkit.hookimpl                  # decorator for plugin hook implementations
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import pluggy
+
+__version__ = "0.1.0"
+
+hookimpl = pluggy.HookimplMarker("lfdkit")
+
+if TYPE_CHECKING:  # pragma: no cover
+    from pathlib import Path
+
+    from lfdkit.spec.task import TaskSpec
+
+
+def build(kind: str, mapping: Any) -> Any:
+    """Build a registered component of ``kind`` from the mapping a task file would hold.
+
+    >>> k = build("kernel", {"type": "se", "lengthscale": 0.5, "variance": 2.0})
+    """
+    from lfdkit.spec.validate import validate_component
+
+    return validate_component(kind, mapping).build()
+
+
+def load_task(path: str | Path) -> TaskSpec:
+    """Load and validate a task file; raises :class:`lfdkit.errors.SpecError`."""
+    from lfdkit.spec.validate import load_task_file
+
+    return load_task_file(path)
+
+
+def run(task: TaskSpec | str | Path, out: str | Path | None = None, seed: int | None = None,
+        progress: bool = False) -> dict[str, Any]:
+    """Run a task (a :class:`TaskSpec` or a path) and return its report; writes into ``out``."""
+    from lfdkit.pipeline import run_task
+
+    if not hasattr(task, "policy"):
+        task = load_task(task)  # type: ignore[arg-type]
+    return run_task(task, out=out, seed=seed, progress=progress)  # type: ignore[arg-type]
+
+
+def load_policy(path: str | Path) -> Any:
+    """Load a policy saved by ``policy.save(path)`` (JSON + ``.npz``, no pickle)."""
+    from lfdkit.persist import load_policy as _load
+
+    return _load(path)
+
+
+__all__ = ["__version__", "build", "hookimpl", "load_policy", "load_task", "run"]

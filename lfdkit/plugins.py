@@ -1,0 +1,115 @@
+"""The plugin manager: built-ins first, then the ``lfdkit`` entry points.
+
+Built-in components are plugin modules registered exactly like third-party
+ones; they only differ in being registered without an entry point, so that
+``LFDKIT_DISABLE_PLUGIN_AUTOLOAD=1`` (which skips entry points) keeps them.
+``LFDKIT_TRACE_HOOKS=1`` (or ``lfdkit --trace-hooks``) prints every hook
+call and its results on stderr.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata as md
+import os
+import sys
+from typing import Any
+
+import pluggy
+
+from lfdkit import hookspecs
+from lfdkit.errors import PluginError
+from lfdkit.hookspecs import KINDS, hook_name
+from lfdkit.registry import Entry, Registry
+
+#: Modules holding the built-in hook implementations.
+BUILTIN_MODULES: tuple[str, ...] = (
+    "lfdkit.builtins.kernels",
+    "lfdkit.builtins.policies",
+    "lfdkit.builtins.interfaces",
+    "lfdkit.builtins.aligners",
+    "lfdkit.builtins.uncertainties",
+    "lfdkit.builtins.adaptations",
+)
+
+ENTRY_POINT_GROUP = "lfdkit"
+
+
+def _lfdkit_version() -> str:
+    from lfdkit import __version__
+
+    return __version__
+
+
+def make_plugin_manager(autoload: bool | None = None, trace: bool | None = None) -> pluggy.PluginManager:
+    """A plugin manager with the built-ins and (unless disabled) the entry-point plugins."""
+    pm = pluggy.PluginManager("lfdkit")
+    pm.add_hookspecs(hookspecs)
+    if trace if trace is not None else os.environ.get("LFDKIT_TRACE_HOOKS") == "1":
+        pm.trace.root.setwriter(lambda s: sys.stderr.write(f"[lfdkit hooks] {s}"))
+        pm.enable_tracing()
+    for modname in BUILTIN_MODULES:
+        try:
+            module = importlib.import_module(modname)
+        except ModuleNotFoundError as exc:
+            if exc.name == modname:
+                continue  # a built-in group not shipped in this version
+            raise
+        pm.register(module, name=modname)
+    if autoload if autoload is not None else os.environ.get("LFDKIT_DISABLE_PLUGIN_AUTOLOAD") != "1":
+        try:
+            pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
+        except Exception as exc:  # a broken third-party plugin is a user-facing error
+            raise PluginError(f"failed to load an lfdkit plugin from the entry points: {exc!r}") from exc
+    try:
+        pm.check_pending()
+    except pluggy.PluginValidationError as exc:
+        raise PluginError(f"plugin {exc.plugin!r} implements an unknown hook: {exc}") from exc
+    return pm
+
+
+def _providers(pm: pluggy.PluginManager) -> dict[int, tuple[str, str]]:
+    """id(plugin) -> (distribution name, version)."""
+    out: dict[int, tuple[str, str]] = {}
+    for plugin, dist in pm.list_plugin_distinfo():
+        out[id(plugin)] = (dist.metadata["name"], dist.version)
+    return out
+
+
+def collect(pm: pluggy.PluginManager | None = None) -> Registry:
+    """Call every registration hook of every plugin and fill a :class:`Registry`."""
+    pm = pm or make_plugin_manager()
+    providers = _providers(pm)
+    registry = Registry()
+    for kind in KINDS:
+        caller = getattr(pm.hook, hook_name(kind))
+        for impl in caller.get_hookimpls():
+            plugin_name = impl.plugin_name
+            package, version = providers.get(id(impl.plugin), ("lfdkit", _lfdkit_version()))
+            others = [p for p in pm.get_plugins() if p is not impl.plugin]
+            results: list[Any] = pm.subset_hook_caller(hook_name(kind), remove_plugins=others)()
+            for classes in results:
+                for cls in classes or []:
+                    _check_spec_class(cls, kind, plugin_name)
+                    registry.add(Entry(kind, cls.type_name(), cls, plugin_name, package, version))
+    return registry
+
+
+def _check_spec_class(cls: Any, kind: str, plugin: str) -> None:
+    from lfdkit.spec.base import ComponentSpec
+
+    if not (isinstance(cls, type) and issubclass(cls, ComponentSpec)):
+        raise PluginError(f"plugin {plugin!r}: {hook_name(kind)} returned {cls!r}, not a ComponentSpec subclass")
+    if cls.kind != kind:
+        raise PluginError(
+            f"plugin {plugin!r}: {cls.__name__} declares kind {cls.kind!r} but was returned by {hook_name(kind)}"
+        )
+    if "type" not in cls.model_fields or cls.model_fields["type"].default in (None, ...):
+        raise PluginError(f"plugin {plugin!r}: {cls.__name__} needs a field type: Literal[...] = '<name>'")
+
+
+def installed_distribution_version(name: str) -> str | None:
+    try:
+        return md.version(name)
+    except md.PackageNotFoundError:
+        return None

@@ -1,0 +1,1 @@
+"""Task-file models, YAML loading with source positions, and error formatting."""

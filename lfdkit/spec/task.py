@@ -1,0 +1,105 @@
+"""The task-file model: what a ``tasks/*.yaml`` file may hold.
+
+Component fields (``demonstrations``, ``align``, ``policy``, ``adapt``,
+``execute``) accept any registered component of their kind; the union is
+assembled from the registry when the schema is first built.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
+
+from lfdkit.spec.base import Component
+from lfdkit.spec.types import PositiveInt, UnitFloat
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", defer_build=True)
+
+
+class VariableSpec(_Strict):
+    """One typed policy input variable."""
+
+    name: str = Field(description="channel or attribute of the demonstrations, or 'phase'")
+    type: Literal["real", "integer", "categorical", "se3"] = Field(
+        "real", description="variable type; decides which kernels make sense on it"
+    )
+    levels: list[str] | None = Field(
+        None, description="categorical only: the categories, in the order used as codes 0, 1, ..."
+    )
+
+
+class EvaluateSpec(_Strict):
+    """How the learnt policy is measured."""
+
+    protocol: Literal["leave_one_out", "train_test", "none"] = Field(
+        "leave_one_out",
+        description="leave_one_out: refit without each demonstration in turn and test on it; "
+        "train_test: test on the demonstrations named in 'test' (or the given fraction); none: skip",
+    )
+    metrics: list[str] = Field(
+        ["rmse", "r2", "nlpd", "coverage95"], description="metric names (see docs/task-file.md)"
+    )
+    test: list[str] | None = Field(None, description="train_test: names of the test demonstrations")
+    test_fraction: UnitFloat = Field(0.5, description="train_test without 'test': fraction held out at random")
+
+
+class ReportSpec(_Strict):
+    """What the report stage writes besides report.json."""
+
+    plots: bool = Field(True, description="write PNG plots into the output folder")
+    dpi: PositiveInt = Field(110, description="resolution of the PNG plots")
+
+
+class TaskSpec(_Strict):
+    """A complete task: demonstrations -> alignment -> policy -> adaptation -> robot -> evaluation."""
+
+    name: str = Field(description="task name, copied into report.json")
+    description: str = Field("", description="free text")
+    seed: int = Field(0, description="seed of every random choice (overridden by --seed)")
+    inputs: list[VariableSpec] = Field(
+        default_factory=lambda: [VariableSpec(name="phase")],
+        description="policy input variables; 'phase' is the normalised time s = (t - t0)/(t_end - t0)",
+    )
+    outputs: list[str] = Field(min_length=1, description="channels the policy predicts, e.g. [x, y]")
+    demonstrations: Component("interface") = Field(description="where demonstrations come from")  # type: ignore[valid-type]
+    resample: PositiveInt | None = Field(
+        None, description="cut each training demonstration to this many evenly spaced samples before learning"
+    )
+    align: Component("aligner") | None = Field(None, description="temporal alignment of the demonstrations")  # type: ignore[valid-type]
+    policy: Component("policy") = Field(description="the policy model")  # type: ignore[valid-type]
+    adapt: list[Component("adaptation")] = Field(  # type: ignore[valid-type]
+        default_factory=list, description="adaptation operators applied in order to the learnt policy"
+    )
+    execute: Component("backend") | None = Field(None, description="robot backend that executes the policy")  # type: ignore[valid-type]
+    evaluate: EvaluateSpec = Field(default_factory=EvaluateSpec, description="evaluation of the policy")
+    report: ReportSpec = Field(default_factory=ReportSpec, description="plots and report options")
+
+    _source_path: Path | None = PrivateAttr(None)
+
+    @property
+    def base_dir(self) -> Path:
+        """Folder relative paths in the task are resolved against (the task file's folder)."""
+        return self._source_path.parent if self._source_path else Path.cwd()
+
+    def check(self) -> list[tuple[tuple[Any, ...], str]]:
+        """Cross-field problems as (location, message) pairs."""
+        from lfdkit.metrics import METRICS
+
+        problems: list[tuple[tuple[Any, ...], str]] = []
+        for i, name in enumerate(self.evaluate.metrics):
+            if name not in METRICS:
+                problems.append(
+                    (("evaluate", "metrics", i), f"unknown metric {name!r}; known: {', '.join(sorted(METRICS))}")
+                )
+        for i, var in enumerate(self.inputs):
+            if var.type == "categorical" and not var.levels:
+                problems.append((("inputs", i, "levels"), "a categorical input needs its levels"))
+        if len(set(self.outputs)) != len(self.outputs):
+            problems.append((("outputs",), "output names must be unique"))
+        if self.evaluate.protocol == "train_test" and self.evaluate.test is not None and not self.evaluate.test:
+            problems.append((("evaluate", "test"), "empty list of test demonstrations"))
+        return problems
