@@ -1,0 +1,355 @@
+"""Reading and writing recorded demonstrations in the lfdkit file format.
+
+One file holds one demonstration; the format is documented in ``docs/data-format.md``.
+
+* ``.npz`` (``numpy.savez``, read with ``allow_pickle=False``): an array ``t`` (``(T,)`` s), one
+  ``(T,)`` array per channel, and the metadata entries ``__attrs__`` / ``__units__`` (0-d
+  string arrays holding JSON objects) and ``__name__`` (0-d string). Keys starting with ``__``
+  are never channels.
+* ``.csv``: optional ``# key: value`` metadata lines at the top (``name`` and ``units`` are
+  reserved keys, every other key is an attr; values are parsed as JSON scalars when possible,
+  otherwise kept as strings), then a header row of column names including ``t``, then one row
+  of numbers per sample, comma-separated. A sidecar ``<file>.json`` beside ``<file>.csv``
+  (``{"name": ..., "attrs": {...}, "units": {...}}``) may hold the metadata instead.
+
+Every problem raises :class:`lfdkit.errors.DataError` whose message starts with the file, and
+for CSV the line and column (``FILE:LINE:COL: message``, 1-based).
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+import zipfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from lfdkit.data.demonstration import AttrValue, Demonstration
+from lfdkit.errors import DataError
+
+#: The file formats; ``auto`` chooses by suffix.
+Format = Literal["auto", "npz", "csv"]
+
+#: Version of the format, written into every file.
+FORMAT_VERSION = 1
+_META_VERSION = "lfdkit-format"
+_NPZ_ATTRS, _NPZ_UNITS, _NPZ_NAME, _NPZ_VERSION = "__attrs__", "__units__", "__name__", "__format__"
+
+
+def _format_of(path: Path, fmt: Format) -> Literal["npz", "csv"]:
+    if fmt != "auto":
+        return fmt
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        return "npz"
+    if suffix == ".csv":
+        return "csv"
+    raise DataError(f"{path}: cannot tell the format from the suffix {suffix!r} "
+                    f"(use .npz or .csv, or give format: npz | csv)")
+
+
+def _wrap(path: Path, exc: DataError) -> DataError:
+    return DataError(f"{path}: {exc}")
+
+
+def _check_attrs_json(path: Path, where: str, obj: Any) -> dict[str, AttrValue]:
+    if not isinstance(obj, dict):
+        raise DataError(f"{path}: {where} must be a JSON object, got {type(obj).__name__}")
+    for k, v in obj.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+            raise DataError(f"{path}: {where}: attr {k!r} must be a number or a string, got {v!r}")
+    return dict(obj)
+
+
+# ---------------------------------------------------------------------- npz
+def write_npz(demo: Demonstration, path: str | os.PathLike[str]) -> Path:
+    """Write ``demo`` to ``path`` (``.npz``, uncompressed); returns the path written."""
+    path = Path(path)
+    arrays: dict[str, np.ndarray] = {"t": demo.t}
+    for key, values in demo.channels.items():
+        if key.startswith("__"):
+            raise DataError(f"{path}: channel {key!r}: names starting with '__' are reserved")
+        arrays[key] = values
+    arrays[_NPZ_ATTRS] = np.array(json.dumps(demo.attrs))
+    arrays[_NPZ_UNITS] = np.array(json.dumps(demo.units))
+    arrays[_NPZ_NAME] = np.array(demo.name)
+    arrays[_NPZ_VERSION] = np.array(FORMAT_VERSION)
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)  # type: ignore[arg-type]
+    return path
+
+
+def _npz_json(path: Path, data: Any, key: str) -> Any:
+    if key not in data:
+        return {}
+    raw = data[key]
+    if raw.shape != () or raw.dtype.kind != "U":
+        raise DataError(f"{path}: entry {key!r} must be a 0-d string holding JSON")
+    try:
+        return json.loads(str(raw))
+    except json.JSONDecodeError as exc:
+        raise DataError(f"{path}: entry {key!r}: invalid JSON: {exc}") from None
+
+
+def read_npz(path: str | os.PathLike[str]) -> Demonstration:
+    """Read one demonstration from an lfdkit ``.npz`` file (no pickle)."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            keys = list(data.keys())
+            if "t" not in keys:
+                raise DataError(f"{path}: no array 't' (sample times); found {keys}")
+            attrs = _check_attrs_json(path, _NPZ_ATTRS, _npz_json(path, data, _NPZ_ATTRS))
+            units = _npz_json(path, data, _NPZ_UNITS)
+            if not isinstance(units, dict) or not all(isinstance(v, str) for v in units.values()):
+                raise DataError(f"{path}: {_NPZ_UNITS} must be a JSON object of strings")
+            name = str(data[_NPZ_NAME]) if _NPZ_NAME in keys else path.stem
+            if _NPZ_VERSION in keys and int(data[_NPZ_VERSION]) > FORMAT_VERSION:
+                raise DataError(f"{path}: format version {int(data[_NPZ_VERSION])} is newer "
+                                f"than this lfdkit reads ({FORMAT_VERSION})")
+            t = data["t"]
+            channels = {k: data[k] for k in keys if k != "t" and not k.startswith("__")}
+    except DataError:
+        raise
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such file") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        # ValueError also covers object arrays refused by allow_pickle=False
+        raise DataError(f"{path}: not a readable lfdkit .npz file: {exc}") from None
+    for key, values in [("t", t), *channels.items()]:
+        if values.dtype.kind not in "fiu":
+            raise DataError(f"{path}: array {key!r} has dtype {values.dtype}, expected numbers")
+    try:
+        return Demonstration(name, t, channels, attrs=attrs, units=units)
+    except DataError as exc:
+        raise _wrap(path, exc) from None
+
+
+# ---------------------------------------------------------------------- csv
+def _scalar(text: str) -> AttrValue:
+    """A metadata value: a JSON number or string if it parses as one, else the raw text."""
+    text = text.strip()
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError:
+        return text
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        return text
+    return value
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v))  # shortest round-tripping representation
+
+
+def write_csv(demo: Demonstration, path: str | os.PathLike[str], sidecar: bool = False) -> Path:
+    """Write ``demo`` to ``path`` (``.csv``); metadata as ``#`` lines, or a ``.json`` sidecar.
+
+    Numbers are written with ``repr`` so that reading gives back identical float64 values.
+    """
+    path = Path(path)
+    names = ["t", *demo.channels]
+    for key in names:
+        if "," in key or key != key.strip() or key.startswith("#"):
+            raise DataError(f"{path}: channel name {key!r} cannot be written to CSV")
+    lines: list[str] = []
+    meta = {"name": demo.name, "attrs": demo.attrs, "units": demo.units}
+    if sidecar:
+        path.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+    else:
+        lines.append(f"# {_META_VERSION}: {FORMAT_VERSION}")
+        lines.append(f"# name: {json.dumps(demo.name)}")
+        for key, value in demo.attrs.items():
+            if key in ("name", "units", _META_VERSION) or ":" in key or "\n" in str(value):
+                raise DataError(f"{path}: attr {key!r} cannot be written as a '# key: value' "
+                                f"line; use sidecar=True")
+            lines.append(f"# {key}: {json.dumps(value)}")
+        if demo.units:
+            lines.append(f"# units: {json.dumps(demo.units)}")
+    lines.append(",".join(names))
+    cols = [demo.t, *demo.channels.values()]
+    for row in zip(*cols):
+        lines.append(",".join(_fmt(v) for v in row))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def read_csv(path: str | os.PathLike[str]) -> Demonstration:
+    """Read one demonstration from an lfdkit ``.csv`` file (and its ``.json`` sidecar, if any)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataError(f"{path}: cannot read: {exc}") from None
+    meta: dict[str, AttrValue] = {}
+    header: list[str] | None = None
+    header_line = 0
+    rows: list[list[float]] = []
+    row_lines: list[int] = []
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        if line.startswith("#"):
+            if header is not None:
+                continue  # comments after the header carry no metadata
+            body = line[1:].strip()
+            if not body:
+                continue
+            key, sep, value = body.partition(":")
+            key = key.strip()
+            if not sep or not key:
+                raise DataError(f"{path}:{lineno}:1: metadata lines must read '# key: value', "
+                                f"got {raw!r}")
+            if key in meta:
+                raise DataError(f"{path}:{lineno}:1: metadata key {key!r} given twice")
+            meta[key] = value.strip() if key == "units" else _scalar(value)
+            continue
+        fields = raw.split(",")
+        starts = np.cumsum([0] + [len(f) + 1 for f in fields[:-1]]) + 1
+        if header is None:
+            header = [f.strip() for f in fields]
+            header_line = lineno
+            for j, name in enumerate(header):
+                if not name:
+                    raise DataError(f"{path}:{lineno}:{starts[j]}: empty column name "
+                                    f"(column {j + 1})")
+                if header.index(name) != j:
+                    raise DataError(f"{path}:{lineno}:{starts[j]}: column {name!r} appears twice")
+            if "t" not in header:
+                raise DataError(f"{path}:{lineno}:1: the header has no 't' column (sample "
+                                f"times in s); columns: {header}")
+            continue
+        if len(fields) != len(header):
+            raise DataError(f"{path}:{lineno}:1: expected {len(header)} columns "
+                            f"({','.join(header)}), got {len(fields)}")
+        row = []
+        for j, f in enumerate(fields):
+            try:
+                v = float(f)
+            except ValueError:
+                raise DataError(f"{path}:{lineno}:{starts[j]}: column {header[j]!r}: cannot "
+                                f"read {f.strip()!r} as a number") from None
+            if not math.isfinite(v):
+                raise DataError(f"{path}:{lineno}:{starts[j]}: column {header[j]!r}: "
+                                f"non-finite value {f.strip()!r}")
+            row.append(v)
+        rows.append(row)
+        row_lines.append(lineno)
+    if header is None:
+        raise DataError(f"{path}: no header row (a line of column names including 't')")
+    if len(rows) < 2:
+        raise DataError(f"{path}:{header_line}:1: needs at least 2 data rows, got {len(rows)}")
+    data = np.array(rows, dtype=np.float64)
+    ti = header.index("t")
+    t = data[:, ti]
+    bad = np.flatnonzero(~(np.diff(t) > 0))
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise DataError(f"{path}:{row_lines[i]}:1: time 't' is not strictly increasing "
+                        f"({t[i - 1]!r} then {t[i]!r})")
+    name, attrs, units = _csv_meta(path, meta)
+    channels = {h: data[:, j] for j, h in enumerate(header) if j != ti}
+    try:
+        return Demonstration(name, t, channels, attrs=attrs, units=units)
+    except DataError as exc:
+        raise _wrap(path, exc) from None
+
+
+def _csv_meta(path: Path, meta: dict[str, AttrValue]
+              ) -> tuple[str, dict[str, AttrValue], dict[str, str]]:
+    """Name, attrs and units from ``#`` lines and the optional sidecar ``<stem>.json``."""
+    version = meta.pop(_META_VERSION, FORMAT_VERSION)
+    if isinstance(version, int) and version > FORMAT_VERSION:
+        raise DataError(f"{path}: format version {version} is newer than this lfdkit reads")
+    name = meta.pop("name", None)
+    units_text = meta.pop("units", None)
+    units: dict[str, str] = {}
+    if units_text is not None:
+        try:
+            units = json.loads(str(units_text))
+        except json.JSONDecodeError as exc:
+            raise DataError(f"{path}: '# units:' must be a JSON object like "
+                            f'{{"x": "mm"}}: {exc}') from None
+    attrs = dict(meta)
+    side = path.with_suffix(".json")
+    if side.exists():
+        try:
+            obj = json.loads(side.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise DataError(f"{side}: invalid JSON sidecar: {exc}") from None
+        if not isinstance(obj, dict) or set(obj) - {"name", "attrs", "units"}:
+            raise DataError(f"{side}: a sidecar is a JSON object with keys name, attrs, units")
+        for k, v in _check_attrs_json(side, "attrs", obj.get("attrs", {})).items():
+            if k in attrs:
+                raise DataError(f"{side}: attr {k!r} is also given in {path.name}")
+            attrs[k] = v
+        if "name" in obj:
+            if name is not None:
+                raise DataError(f"{side}: name is also given in {path.name}")
+            name = obj["name"]
+        units.update(obj.get("units", {}))
+    if not isinstance(units, dict) or not all(isinstance(v, str) for v in units.values()):
+        raise DataError(f"{path}: units must map names to strings")
+    return (str(name) if name is not None else path.stem), attrs, units
+
+
+# ---------------------------------------------------------------------- dispatch
+def read(path: str | os.PathLike[str], format: Format = "auto") -> Demonstration:  # noqa: A002
+    """Read one demonstration; ``format="auto"`` chooses by suffix (``.npz`` / ``.csv``)."""
+    path = Path(path)
+    return read_npz(path) if _format_of(path, format) == "npz" else read_csv(path)
+
+
+def write(demo: Demonstration, path: str | os.PathLike[str], format: Format = "auto") -> Path:  # noqa: A002
+    """Write one demonstration; ``format="auto"`` chooses by suffix (``.npz`` / ``.csv``)."""
+    path = Path(path)
+    return write_npz(demo, path) if _format_of(path, format) == "npz" else write_csv(demo, path)
+
+
+def expand(patterns: Sequence[str], base_dir: str | os.PathLike[str] | None = None) -> list[Path]:
+    """Files matching glob ``patterns`` (relative ones taken from ``base_dir``), sorted per pattern.
+
+    Each pattern must match at least one file; a file matched twice is listed once. ``.json``
+    sidecars are skipped.
+    """
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
+    out: list[Path] = []
+    seen: set[Path] = set()
+    for pattern in patterns:
+        p = Path(os.path.expanduser(pattern))
+        full = p if p.is_absolute() else base / p
+        matches = sorted(Path(m) for m in glob.glob(str(full), recursive=True))
+        matches = [m for m in matches if m.is_file() and m.suffix.lower() != ".json"]
+        if not matches:
+            raise DataError(f"no demonstration files match {pattern!r} (looked in {base})")
+        for m in matches:
+            if m.resolve() not in seen:
+                seen.add(m.resolve())
+                out.append(m)
+    return out
+
+
+def read_many(patterns: Iterable[str], base_dir: str | os.PathLike[str] | None = None,
+              format: Format = "auto") -> list[Demonstration]:  # noqa: A002
+    """Read every file matching ``patterns`` (see :func:`expand`); names must be unique."""
+    paths = expand(list(patterns), base_dir)
+    demos = [read(p, format) for p in paths]
+    seen: dict[str, Path] = {}
+    for path, d in zip(paths, demos):
+        if d.name in seen:
+            raise DataError(f"{path}: demonstration name {d.name!r} is also the name in "
+                            f"{seen[d.name]}; names must be unique (set 'name' in the metadata)")
+        seen[d.name] = path
+    return demos
+
+
+__all__ = ["FORMAT_VERSION", "Format", "expand", "read", "read_csv", "read_many", "read_npz",
+           "write", "write_csv", "write_npz"]

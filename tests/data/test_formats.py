@@ -1,0 +1,136 @@
+"""Tests of lfdkit.data.formats: round trips and malformed files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from lfdkit.data import Demonstration
+from lfdkit.data.formats import expand, read, read_csv, read_many, read_npz, write, write_csv
+from lfdkit.errors import DataError
+
+
+@pytest.fixture
+def demo() -> Demonstration:
+    rng = np.random.default_rng(1)
+    t = np.cumsum(rng.uniform(0.01, 0.02, 50))
+    return Demonstration("rec 1", t, {"x": rng.normal(size=50), "dx": rng.normal(size=50) * 1e-7},
+                         attrs={"shape": "GShape", "size": 3, "radius": 0.8, "code": "3"},
+                         units={"t": "s", "x": "mm"})
+
+
+def same(a: Demonstration, b: Demonstration) -> None:
+    assert a.name == b.name and a.attrs == b.attrs and a.units == b.units
+    assert {k: type(v) for k, v in a.attrs.items()} == {k: type(v) for k, v in b.attrs.items()}
+    np.testing.assert_array_equal(a.t, b.t)
+    assert list(a.channels) == list(b.channels)
+    for k in a.channels:
+        np.testing.assert_array_equal(a.channels[k], b.channels[k])  # bit-exact
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".csv"])
+def test_round_trip_exact(tmp_path, demo, suffix):
+    path = write(demo, tmp_path / f"d{suffix}")
+    same(demo, read(path))
+
+
+def test_csv_sidecar_round_trip(tmp_path, demo):
+    path = write_csv(demo, tmp_path / "d.csv", sidecar=True)
+    assert (tmp_path / "d.json").exists()
+    assert not path.read_text().startswith("#")
+    same(demo, read_csv(path))
+
+
+def test_npz_has_no_pickle(tmp_path, demo):
+    path = write(demo, tmp_path / "d.npz")
+    with np.load(path, allow_pickle=False) as z:
+        assert json.loads(str(z["__attrs__"]))["shape"] == "GShape"
+
+
+def test_csv_hand_written(tmp_path):
+    p = tmp_path / "door_a.csv"
+    p.write_text("# radius: 0.8\n# teacher: anna\n\nt, x ,z\n0,1,2\n0.5,1.5,2.5\n# end\n1,2,3\n")
+    d = read(p)
+    assert d.name == "door_a" and d.attrs == {"radius": 0.8, "teacher": "anna"}
+    np.testing.assert_array_equal(d["z"], [2, 2.5, 3])
+
+
+def w(tmp_path, text, name="bad.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text, match", [
+    ("t,x\n0,1\n1,abc\n", r"bad\.csv:3:3: column 'x': cannot read 'abc'"),
+    ("t,x\n0,1\n1,nan\n", r"bad\.csv:3:3: column 'x': non-finite value 'nan'"),
+    ("t,x\n0,1\n1,inf\n", r"bad\.csv:3:3: column 'x': non-finite"),
+    ("t,x\n0,1\n1\n", r"bad\.csv:3:1: expected 2 columns"),
+    ("t,x\n0,1\n0,2\n", r"bad\.csv:3:1: time 't' is not strictly increasing"),
+    ("x,y\n0,1\n1,2\n", r"bad\.csv:1:1: the header has no 't' column"),
+    ("t,x,x\n0,1,1\n1,2,2\n", r"bad\.csv:1:5: column 'x' appears twice"),
+    ("t,,x\n0,1,1\n1,2,2\n", r"bad\.csv:1:3: empty column name"),
+    ("# just a comment without colon\nt,x\n0,1\n1,2\n", r"bad\.csv:1:1: metadata lines"),
+    ("# a: 1\n# a: 2\nt,x\n0,1\n1,2\n", r"bad\.csv:2:1: metadata key 'a' given twice"),
+    ("t,x\n0,1\n", r"bad\.csv:1:1: needs at least 2 data rows"),
+    ("# only: meta\n", r"bad\.csv: no header row"),
+    ("# units: mm\nt,x\n0,1\n1,2\n", r"bad\.csv: '# units:' must be a JSON object"),
+    ("t\n0\n1\n", r"bad\.csv: demonstration 'bad': has no channels"),
+])
+def test_malformed_csv(tmp_path, text, match):
+    with pytest.raises(DataError, match=match):
+        read(w(tmp_path, text))
+
+
+def test_bad_sidecar(tmp_path):
+    p = w(tmp_path, "# a: 1\nt,x\n0,1\n1,2\n")
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(DataError, match=r"bad\.json: invalid JSON"):
+        read(p)
+    (tmp_path / "bad.json").write_text('{"attrs": {"a": 2}}')
+    with pytest.raises(DataError, match=r"attr 'a' is also given"):
+        read(p)
+
+
+def test_malformed_npz(tmp_path):
+    p = tmp_path / "x.npz"
+    p.write_bytes(b"not a zip")
+    with pytest.raises(DataError, match=r"x\.npz: not a readable"):
+        read(p)
+    np.savez(p, x=np.arange(3.0))
+    with pytest.raises(DataError, match=r"x\.npz: no array 't'"):
+        read(p)
+    np.savez(p, t=np.arange(3.0), x=np.array([0, np.nan, 1]))
+    with pytest.raises(DataError, match=r"x\.npz: demonstration 'x': channel 'x'.*sample 1"):
+        read(p)
+    np.savez(p, t=np.arange(3.0), x=np.array([1, {}, 2], dtype=object))
+    with pytest.raises(DataError, match=r"x\.npz: not a readable"):
+        read(p)
+    np.savez(p, t=np.arange(3.0), x=np.arange(3.0), __attrs__=np.array("{oops"))
+    with pytest.raises(DataError, match=r"x\.npz: entry '__attrs__': invalid JSON"):
+        read_npz(p)
+    np.savez(p, t=np.arange(3.0), x=np.array(["a", "b", "c"]))
+    with pytest.raises(DataError, match=r"array 'x' has dtype"):
+        read_npz(p)
+    with pytest.raises(DataError, match="no such file"):
+        read(tmp_path / "missing.npz")
+    with pytest.raises(DataError, match="suffix"):
+        read(tmp_path / "data.txt")
+
+
+def test_expand_and_read_many(tmp_path, demo):
+    sub = tmp_path / "demos"
+    sub.mkdir()
+    for i in range(3):
+        write(demo.replace(name=f"d{i}"), sub / f"d{i}.npz")
+    write_csv(demo.replace(name="c"), sub / "c.csv", sidecar=True)
+    paths = expand(["demos/*.npz", "demos/*"], base_dir=tmp_path)
+    assert [p.name for p in paths] == ["d0.npz", "d1.npz", "d2.npz", "c.csv"]
+    assert [d.name for d in read_many(["demos/*"], base_dir=tmp_path)] == ["c", "d0", "d1", "d2"]
+    with pytest.raises(DataError, match="no demonstration files match 'nothing/\\*'"):
+        expand(["nothing/*"], base_dir=tmp_path)
+    write(demo.replace(name="d0"), sub / "e.npz")
+    with pytest.raises(DataError, match="e.npz: demonstration name 'd0'"):
+        read_many(["demos/*.npz"], base_dir=tmp_path)
