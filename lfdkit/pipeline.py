@@ -1,0 +1,208 @@
+"""The pipeline: acquire -> align -> learn -> adapt -> execute -> evaluate -> report.
+
+Plumbing only: each stage calls components through their protocols
+(``interface.load``, ``aligner.align``, ``policy.fit/predict/save``,
+``adaptation.apply``, ``backend.execute``) and the evaluation protocols of
+:mod:`lfdkit.evaluation`. Nothing is written before the demonstrations have
+been loaded and checked, and everything is written into ``out`` only.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfdkit import __version__
+from lfdkit.data.demonstration import Dataset
+from lfdkit.errors import DataError, LfdkitError
+from lfdkit.report.progress import StageProgress
+from lfdkit.spec.task import TaskSpec
+
+
+@dataclass
+class RunContext:
+    """Everything a stage may need; passed to evaluation protocols and backends."""
+
+    task: TaskSpec
+    out_dir: Path
+    rng: np.random.Generator
+    progress: StageProgress
+    seed: int
+    dataset: Dataset | None = None
+    policy: Any = None
+    metrics: dict[str, Any] = field(default_factory=dict)
+    details: dict[str, Any] = field(default_factory=dict)  #: larger per-stage results for report.json
+    artifacts: list[str] = field(default_factory=list)  #: files written, relative to out_dir
+    cache: dict[str, Any] = field(default_factory=dict)  #: in-memory results for plots (not in report)
+
+    @property
+    def input_names(self) -> list[str]:
+        return [v.name for v in self.task.inputs]
+
+    @property
+    def levels(self) -> dict[str, list[str]]:
+        return {v.name: list(v.levels) for v in self.task.inputs if v.levels}
+
+    def design(self, data: Dataset) -> tuple[np.ndarray, np.ndarray]:
+        """``X (N, d)``, ``Y (N, m)`` of ``data`` for this task's inputs and outputs."""
+        return data.design(self.input_names, self.task.outputs, levels=self.levels)
+
+    def training_set(self, data: Dataset) -> Dataset:
+        """``data`` as used for learning (resampled if the task says so)."""
+        return data.resample(self.task.resample) if self.task.resample else data
+
+    def new_policy(self) -> Any:
+        """A fresh, unfitted policy built from the task's policy spec."""
+        return self.task.policy.build()
+
+    def fit_policy(self, data: Dataset) -> Any:
+        X, Y = self.design(self.training_set(data))
+        policy = self.new_policy()
+        policy.fit(X, Y)
+        return policy
+
+    def call(self, fn: Any, /, **kwargs: Any) -> Any:
+        """Call ``fn`` with the keyword arguments it accepts."""
+        params = inspect.signature(fn).parameters
+        if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+            return fn(**kwargs)
+        return fn(**{k: v for k, v in kwargs.items() if k in params})
+
+
+def run_task(task: TaskSpec, out: str | Path | None = None, seed: int | None = None,
+             progress: bool = True) -> dict[str, Any]:
+    """Run every stage the task asks for and return the report (also written to ``out/report.json``)."""
+    out_dir = Path(out) if out is not None else Path("runs") / task.name
+    if out_dir.exists() and not out_dir.is_dir():
+        raise LfdkitError(f"--out {out_dir}: exists and is not a folder")
+    seed = task.seed if seed is None else seed
+    ctx = RunContext(task=task, out_dir=out_dir, rng=np.random.default_rng(seed),
+                     progress=StageProgress(progress), seed=seed)
+    _acquire(ctx)
+    _align(ctx)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _learn(ctx)
+    _adapt(ctx)
+    _execute(ctx)
+    _evaluate(ctx)
+    return _report(ctx)
+
+
+def _acquire(ctx: RunContext) -> None:
+    spec = ctx.task.demonstrations
+    with ctx.progress.stage("acquire", f"demonstrations from '{spec.type}'"):
+        source = spec.build()
+        demos = ctx.call(source.load, rng=ctx.rng, base_dir=ctx.task.base_dir)
+        data = demos if isinstance(demos, Dataset) else Dataset(demos)
+        if len(data) == 0:
+            raise DataError(f"demonstrations ({spec.type}): no demonstrations were loaded")
+        for d in data:
+            d.validate()
+        needed = ctx.input_names + list(ctx.task.outputs)
+        for d in data:
+            for name in needed:
+                if name not in ("t", "phase") and name not in d.channels and name not in d.attrs:
+                    raise DataError(
+                        f"demonstration {d.name!r} has no channel or attribute {name!r} named in the task's "
+                        f"inputs/outputs (channels: {', '.join(sorted(d.channels))}; "
+                        f"attrs: {', '.join(sorted(d.attrs)) or '-'})"
+                    )
+        ctx.dataset = data
+        ctx.progress.note(f"{len(data)} demonstrations, {data.n_samples} samples")
+
+
+def _align(ctx: RunContext) -> None:
+    if ctx.task.align is None:
+        return
+    with ctx.progress.stage("align", f"'{ctx.task.align.type}'"):
+        aligner = ctx.task.align.build()
+        aligned = ctx.call(aligner.align, demos=list(ctx.dataset), channels=list(ctx.task.outputs))
+        ctx.dataset = aligned if isinstance(aligned, Dataset) else Dataset(aligned)
+
+
+def _learn(ctx: RunContext) -> None:
+    with ctx.progress.stage("learn", f"policy '{ctx.task.policy.type}'"):
+        ctx.policy = ctx.fit_policy(ctx.dataset)
+        info = getattr(ctx.policy, "fit_info", None)
+        if info:
+            ctx.details["fit"] = _jsonable(info)
+        ctx.policy.save(ctx.out_dir / "policy")
+        ctx.artifacts.append("policy/")
+
+
+def _adapt(ctx: RunContext) -> None:
+    if not ctx.task.adapt:
+        return
+    with ctx.progress.stage("adapt", f"{len(ctx.task.adapt)} operator(s)"):
+        for spec in ctx.task.adapt:
+            op = spec.build()
+            ctx.policy = ctx.call(op.apply, policy=ctx.policy, context=ctx)
+
+
+def _execute(ctx: RunContext) -> None:
+    if ctx.task.execute is None:
+        return
+    with ctx.progress.stage("execute", f"on '{ctx.task.execute.type}'"):
+        backend = ctx.task.execute.build()
+        metrics = backend.execute(ctx.policy, ctx)
+        ctx.metrics.update(metrics or {})
+
+
+def _evaluate(ctx: RunContext) -> None:
+    from lfdkit.evaluation import PROTOCOLS
+
+    protocol = ctx.task.evaluate.protocol
+    if protocol == "none":
+        return
+    with ctx.progress.stage("evaluate", protocol):
+        PROTOCOLS[protocol](ctx)
+
+
+def _report(ctx: RunContext) -> dict[str, Any]:
+    with ctx.progress.stage("report"):
+        if ctx.task.report.plots:
+            from lfdkit.report.plots import write_plots
+
+            ctx.artifacts += write_plots(ctx)
+        report = {
+            "task": ctx.task.name,
+            "lfdkit_version": __version__,
+            "seed": ctx.seed,
+            "inputs": ctx.input_names,
+            "outputs": list(ctx.task.outputs),
+            "n_demonstrations": len(ctx.dataset),
+            "metrics": _jsonable(ctx.metrics),
+            "timings_s": {},
+            "details": _jsonable(ctx.details),
+            "artifacts": sorted(ctx.artifacts),
+        }
+    report["timings_s"] = {k: round(v, 4) for k, v in ctx.progress.timings.items()}
+    path = ctx.out_dir / "report.json"
+    path.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return report
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON types (arrays to lists, non-finite floats to None)."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        f = float(value)
+        return f if math.isfinite(f) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value

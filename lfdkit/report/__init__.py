@@ -1,0 +1,1 @@
+"""report.json, plots and console summaries of a run."""
