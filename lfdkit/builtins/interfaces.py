@@ -1,0 +1,134 @@
+"""Built-in demonstration interfaces (kind ``interface``).
+
+Each spec builds a source object with ``load(rng, base_dir=None) -> list[Demonstration]``
+(:mod:`lfdkit.data.sources`); the pipeline calls ``load(rng, base_dir=task.base_dir)`` so that
+relative file paths are taken from the task file's folder.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Literal
+
+from pydantic import Field, field_validator
+
+from lfdkit import hookimpl
+from lfdkit.spec.base import ComponentSpec
+from lfdkit.spec.types import NonNegativeInt, PositiveInt
+
+
+def _check_resample(n: int | None) -> int | None:
+    if n is not None and n < 2:
+        raise ValueError("resample needs at least 2 samples")
+    return n
+
+
+class _InterfaceSpec(ComponentSpec):
+    kind: ClassVar[str] = "interface"
+
+
+class LasaSpec(_InterfaceSpec):
+    """The LASA handwriting dataset: 30 shapes x 7 human demonstrations x 1000 samples.
+
+    Channels ``x``, ``y`` (mm), ``dx``, ``dy`` (mm/s) (and ``ddx``, ``ddy`` in mm/s^2 with
+    ``accelerations``); attrs ``shape`` (str) and ``demo`` (int 0-6); names ``<shape>-<demo>``.
+
+    Fields:
+        shapes: LASA shape names, e.g. ``[GShape]`` (default ``[GShape]``).
+        demos: ``all`` (default) or a list of demonstration indices 0-6.
+        subsample: keep every k-th sample (``[::k]``; 10 gives 100 of 1000); default 1.
+        resample: instead of ``subsample``, this many evenly spaced samples in time (default none).
+        accelerations: also load ``ddx``, ``ddy`` (default false).
+    """
+
+    type: Literal["lasa"] = "lasa"
+    shapes: list[str] = Field(["GShape"], min_length=1, description="LASA shape names, e.g. [GShape, Angle]")
+    demos: Literal["all"] | list[NonNegativeInt] = Field(
+        "all", description="'all' or the demonstration indices 0-6 of each shape")
+    subsample: PositiveInt = Field(1, description="keep every k-th of the 1000 samples")
+    resample: PositiveInt | None = Field(
+        None, description="instead of subsample: this many evenly spaced samples in time (>= 2)")
+    accelerations: bool = Field(False, description="also load the channels ddx, ddy (mm/s^2)")
+
+    @field_validator("shapes")
+    @classmethod
+    def _known_shapes(cls, shapes: list[str]) -> list[str]:
+        from lfdkit.data.lasa import check_shape
+        from lfdkit.errors import DataError
+
+        for shape in shapes:
+            try:
+                check_shape(shape)
+            except DataError as exc:
+                raise ValueError(str(exc)) from None
+        if len(set(shapes)) != len(shapes):
+            raise ValueError("a shape is listed twice")
+        return shapes
+
+    @field_validator("demos")
+    @classmethod
+    def _demo_range(cls, demos: Any) -> Any:
+        if demos != "all":
+            if not demos:
+                raise ValueError("give at least one demonstration index, or 'all'")
+            if any(i > 6 for i in demos):
+                raise ValueError("LASA demonstration indices are 0-6")
+            if len(set(demos)) != len(demos):
+                raise ValueError("a demonstration index is listed twice")
+        return demos
+
+    @field_validator("resample")
+    @classmethod
+    def _two_samples(cls, n: int | None) -> int | None:
+        return _check_resample(n)
+
+    def build(self) -> Any:
+        from lfdkit.data.sources import LasaSource
+
+        return LasaSource(shapes=tuple(self.shapes),
+                          demos=None if self.demos == "all" else tuple(self.demos),
+                          subsample=self.subsample, resample=self.resample,
+                          accelerations=self.accelerations)
+
+
+class FilesSpec(_InterfaceSpec):
+    """Recorded demonstrations from lfdkit ``.npz`` / ``.csv`` files (see docs/data-format.md).
+
+    One file per demonstration; its name is the ``name`` metadata or the file name.
+
+    Fields:
+        paths: glob patterns (``**`` allowed), relative to the task file's folder; each must
+            match at least one file; files are read pattern by pattern in sorted order.
+        format: ``auto`` (by suffix, default), ``npz`` or ``csv``.
+        subsample: keep every k-th sample (default 1).
+        resample: instead of ``subsample``, this many evenly spaced samples in time (default none).
+    """
+
+    type: Literal["files"] = "files"
+    paths: list[str] = Field(min_length=1, description="glob patterns relative to the task file's folder")
+    format: Literal["auto", "npz", "csv"] = Field("auto", description="file format; auto chooses by suffix")
+    subsample: PositiveInt = Field(1, description="keep every k-th sample")
+    resample: PositiveInt | None = Field(
+        None, description="instead of subsample: this many evenly spaced samples in time (>= 2)")
+
+    @field_validator("paths")
+    @classmethod
+    def _non_empty(cls, paths: list[str]) -> list[str]:
+        if any(not p.strip() for p in paths):
+            raise ValueError("empty path pattern")
+        return paths
+
+    @field_validator("resample")
+    @classmethod
+    def _two_samples(cls, n: int | None) -> int | None:
+        return _check_resample(n)
+
+    def build(self) -> Any:
+        from lfdkit.data.sources import FileSource
+
+        return FileSource(paths=tuple(self.paths), format=self.format,
+                          subsample=self.subsample, resample=self.resample)
+
+
+@hookimpl
+def lfdkit_register_interfaces() -> list[type]:
+    return [LasaSpec, FilesSpec]

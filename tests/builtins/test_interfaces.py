@@ -1,0 +1,71 @@
+"""Tests of the built-in interface specs (lfdkit.builtins.interfaces)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lfdkit
+from lfdkit.builtins.interfaces import FilesSpec, LasaSpec
+from lfdkit.data import Demonstration
+from lfdkit.data.formats import write
+from lfdkit.errors import DataError, SpecError
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(0)
+
+
+def test_lasa_from_mapping(rng):
+    src = lfdkit.build("interface", {"type": "lasa", "shapes": ["GShape"], "demos": [0, 1, 2],
+                                     "subsample": 10})
+    demos = src.load(rng)
+    assert [d.name for d in demos] == ["GShape-0", "GShape-1", "GShape-2"]
+    assert all(len(d) == 100 for d in demos)
+    assert len(lfdkit.build("interface", {"type": "lasa"}).load(rng)) == 7
+
+
+@pytest.mark.parametrize("mapping, field", [
+    ({"type": "lasa", "shapes": ["Gshape"]}, "did you mean 'GShape'"),
+    ({"type": "lasa", "shapes": []}, "shapes"),
+    ({"type": "lasa", "demos": [7]}, "0-6"),
+    ({"type": "lasa", "demos": "some"}, "demos"),
+    ({"type": "lasa", "subsample": 0}, "subsample"),
+    ({"type": "lasa", "subsample": "10"}, "subsample"),
+    ({"type": "lasa", "resample": 1}, "at least 2"),
+    ({"type": "lasa", "shape": ["GShape"]}, "shape"),
+    ({"type": "files"}, "paths"),
+    ({"type": "files", "paths": ["a"], "format": "xls"}, "format"),
+    ({"type": "files", "paths": ["a"], "resample": 1}, "at least 2"),
+])
+def test_bad_mappings(mapping, field):
+    with pytest.raises(SpecError, match=field):
+        lfdkit.build("interface", mapping)
+
+
+def test_files_relative_to_base_dir(tmp_path, rng):
+    (tmp_path / "demos").mkdir()
+    t = np.linspace(0, 1, 20)
+    for i in range(2):
+        write(Demonstration(f"d{i}", t, {"x": t * i}, attrs={"radius": 0.5 + i}),
+              tmp_path / "demos" / f"d{i}.csv")
+    src = lfdkit.build("interface", {"type": "files", "paths": ["demos/*.csv"], "subsample": 2})
+    demos = src.load(rng, base_dir=tmp_path)
+    assert [d.name for d in demos] == ["d0", "d1"] and len(demos[0]) == 10
+    assert demos[1].attrs == {"radius": 1.5}
+    with pytest.raises(DataError, match="no demonstration files match"):
+        src.load(rng, base_dir=tmp_path / "demos")
+
+
+def test_specs_registered_and_documented():
+    for cls in (LasaSpec, FilesSpec):
+        assert cls.kind == "interface"
+        doc = cls.__doc__ or ""
+        for name in cls.model_fields:
+            if name != "type":
+                assert name in doc, f"{cls.__name__} does not document {name}"
+    from lfdkit.registry import get_registry
+
+    names = {c.type_name() for c in get_registry().spec_classes("interface")}
+    assert {"lasa", "files"} <= names
