@@ -1,0 +1,111 @@
+"""DTWAligner: warps onto the reference, common phase, reference choice, spec + registry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lfdkit
+from lfdkit.alignment.align import SOURCE_TIME, DTWAligner
+from lfdkit.data.demonstration import Dataset, Demonstration
+
+
+def shape(s):
+    """A 2-D path parametrised by progress s in [0, 1]."""
+    return np.column_stack([np.sin(2 * np.pi * s) + 2 * s, np.cos(3 * s)])
+
+
+def warped_demo(name, warp, T, duration, scale=1.0):
+    """Demonstration following shape(warp(u)) at uniform times, u in [0, 1]."""
+    u = np.linspace(0.0, 1.0, T)
+    y = scale * shape(warp(u))
+    return Demonstration(name, t=u * duration, channels={"x": y[:, 0], "y": y[:, 1]},
+                         attrs={"k": 1}, units={"x": "m", "y": "m", "t": "s"})
+
+
+def demos():
+    return [
+        warped_demo("a", lambda u: u, 200, 2.0),
+        warped_demo("b", lambda u: u ** 1.6, 260, 3.0),
+        warped_demo("c", lambda u: np.sqrt(u), 180, 1.5),
+        warped_demo("d", lambda u: 0.5 - 0.5 * np.cos(np.pi * u), 220, 2.5),
+    ]
+
+
+def test_aligned_demos_share_phase_and_match_the_reference():
+    ds = demos()
+    res = DTWAligner(reference=0).align_with_info(ds, ["x", "y"])
+    assert res.reference == 0
+    ref = ds[0]
+    for d in res.demos:
+        np.testing.assert_array_equal(d.t, ref.t)
+        np.testing.assert_allclose(d.phase, ref.phase)
+        # every demonstration follows the same geometric path: aligned, they coincide with the reference
+        err = np.hypot(d["x"] - ref["x"], d["y"] - ref["y"])
+        assert np.sqrt(np.mean(err ** 2)) < 0.03
+        assert np.all(np.diff(d[SOURCE_TIME]) >= 0)
+        assert d.attrs["aligned_to"] == "a" and d.attrs["k"] == 1
+    # unaligned (by own phase) they differ a lot
+    b = ds[1]
+    raw = np.interp(ref.phase, b.phase, b["x"]) - ref["x"]
+    assert np.sqrt(np.mean(raw ** 2)) > 0.2
+    # the design stacks identical phases: replication
+    X, Y = Dataset(res.demos).design(["phase"], ["x", "y"])
+    assert np.unique(X[:, 0]).size == len(ref)
+
+
+def test_source_time_is_the_inverse_warp():
+    # demo b reaches progress p at u = p ** (1 / 1.6); the reference at u = p
+    ds = demos()
+    res = DTWAligner(reference=0).align_with_info(ds, ["x", "y"])
+    tau = res.warps[1] / 3.0  # normalised source time of b
+    expected = ds[0].phase ** (1 / 1.6)
+    inner = slice(10, -10)
+    np.testing.assert_allclose(tau[inner], expected[inner], atol=0.03)
+
+
+def test_medoid_and_median_duration_reference():
+    ds = demos()
+    al = DTWAligner()
+    seqs = [al.sequence(d, ["x", "y"]) for d in ds]
+    D = al.pairwise_distances(seqs)
+    assert np.allclose(D, D.T) and np.all(np.diag(D) == 0)
+    res = al.align_with_info(ds, ["x", "y"])
+    assert res.reference == int(np.argmin(D.sum(axis=1)))
+    res = DTWAligner(reference="median_duration").align_with_info(ds, ["x", "y"])
+    assert ds[res.reference].duration == 2.0  # durations 2, 3, 1.5, 2.5 -> lower median 2.0
+
+
+def test_tci_aligns_demonstrations_with_different_paths():
+    # pick-and-place at different heights (Fig. 6.15): same timing in progress, different geometry
+    ds = [warped_demo("low", lambda u: u, 150, 2.0, scale=1.0),
+          warped_demo("high", lambda u: u ** 2, 200, 3.0, scale=1.6)]
+    res = DTWAligner(distance="tci", reference=0).align_with_info(ds, ["x", "y"])
+    # in TCI space both follow progress ~ path length; aligned, "high" is 1.6 x "low"
+    low, high = res.demos
+    np.testing.assert_allclose(high["x"][5:-5], 1.6 * low["x"][5:-5], atol=0.08)
+
+
+def test_n_samples_and_channels_default():
+    ds = demos()
+    out = DTWAligner(n_samples=50).align(ds)
+    assert all(len(d) == 50 for d in out)
+    np.testing.assert_allclose(out[0].phase, np.linspace(0, 1, 50))
+    assert set(out[2].channels) == {"x", "y", SOURCE_TIME}
+
+
+def test_input_demos_untouched():
+    ds = demos()
+    before = [d["x"].copy() for d in ds]
+    DTWAligner().align(ds, ["x"])
+    for d, x in zip(ds, before):
+        np.testing.assert_array_equal(d["x"], x)
+
+
+def test_spec_builds_and_validates():
+    al = lfdkit.build("aligner", {"type": "dtw", "distance": "tci", "reference": "median_duration",
+                                  "n_samples": 30, "channels": ["x"]})
+    assert isinstance(al, DTWAligner)
+    assert al.distance == "tci" and al.n_samples == 30 and al.channels == ["x"]
+    with pytest.raises(lfdkit.errors.SpecError):
+        lfdkit.build("aligner", {"type": "dtw", "distance": "manhattan"})
