@@ -13,7 +13,7 @@ from pydantic import Field, field_validator
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import ComponentSpec
-from lfdkit.spec.types import NonNegativeInt, PositiveInt
+from lfdkit.spec.types import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt, UnitFloat
 
 
 def _check_resample(n: int | None) -> int | None:
@@ -129,6 +129,64 @@ class FilesSpec(_InterfaceSpec):
                           subsample=self.subsample, resample=self.resample)
 
 
+class SyntheticDoorSpec(_InterfaceSpec):
+    """Simulated door-opening demonstrations (model: :mod:`lfdkit.data.synthetic_door`).
+
+    A teacher pulls doors of the given radii open; the right hand's planar pose relative to the
+    grasp on the closed door is recorded: channels ``x``, ``z`` (m), ``theta`` (rad, rotation
+    about the vertical axis) and the true door angle ``door_angle`` (rad); attrs ``radius`` (m),
+    ``demo``, ``target_angle`` (rad); names ``door-r<radius>-<k>``.
+
+    Fields:
+        radii: nominal handle-to-hinge radii in m (default ``[0.35, 0.55, 0.75]``).
+        demos_per_radius: demonstrations per door (default 2).
+        target_angle_deg: final door angle in degrees, below 180 (default 80).
+        angle_jitter_deg: standard deviation of the final angle between demos, degrees (default 3).
+        radius_jitter: standard deviation of the hand's effective radius, m (default 0.005).
+        samples: samples per demonstration, evenly spaced in time, >= 2 (default 200).
+        duration: nominal motion duration in s, before pauses (default 4.0).
+        duration_jitter: standard deviation of the log duration (default 0.15).
+        warp: strength of the random smooth time warp (std. dev. of the log speed; default 0.4).
+        pause_probability: probability of one pause per demonstration (default 0.5).
+        pause_duration: length of a pause in s (default 0.5).
+        tremor: standard deviation of the hand tremor on x and z, m (default 0.001).
+        tremor_angle: standard deviation of the tremor on theta, rad (default 0.004).
+        tremor_hz: tremor frequency in Hz (default 9).
+        noise: white sensor noise on x and z, m (default 0.0005).
+        noise_angle: white sensor noise on theta, rad (default 0.002).
+        seed: fixes the demonstrations independently of the task seed (default: use the task's
+            random generator).
+    """
+
+    type: Literal["synthetic_door"] = "synthetic_door"
+    radii: list[PositiveFloat] = Field([0.35, 0.55, 0.75], min_length=1, description="door radii in m")
+    demos_per_radius: PositiveInt = Field(2, description="demonstrations per door")
+    target_angle_deg: PositiveFloat = Field(80.0, lt=180, description="final door angle, degrees")
+    angle_jitter_deg: NonNegativeFloat = Field(3.0, description="std. dev. of the final angle, degrees")
+    radius_jitter: NonNegativeFloat = Field(0.005, description="std. dev. of the effective radius, m")
+    samples: PositiveInt = Field(200, ge=2, description="samples per demonstration")
+    duration: PositiveFloat = Field(4.0, description="nominal motion duration, s")
+    duration_jitter: NonNegativeFloat = Field(0.15, description="std. dev. of the log duration")
+    warp: NonNegativeFloat = Field(0.4, description="std. dev. of the log speed of the time warp")
+    pause_probability: UnitFloat = Field(0.5, description="probability of a pause")
+    pause_duration: NonNegativeFloat = Field(0.5, description="pause length, s")
+    tremor: NonNegativeFloat = Field(0.001, description="tremor std. dev. on x, z, m")
+    tremor_angle: NonNegativeFloat = Field(0.004, description="tremor std. dev. on theta, rad")
+    tremor_hz: PositiveFloat = Field(9.0, description="tremor frequency, Hz")
+    noise: NonNegativeFloat = Field(0.0005, description="sensor noise std. dev. on x, z, m")
+    noise_angle: NonNegativeFloat = Field(0.002, description="sensor noise std. dev. on theta, rad")
+    seed: int | None = Field(None, description="fixed seed (default: the task's generator)")
+
+    def build(self) -> Any:
+        import math
+
+        from lfdkit.data.synthetic_door import DoorTeacher
+
+        params = self.model_dump(exclude={"type", "radii", "target_angle_deg", "angle_jitter_deg"})
+        return DoorTeacher(radii=tuple(self.radii), target_angle=math.radians(self.target_angle_deg),
+                           angle_jitter=math.radians(self.angle_jitter_deg), **params)
+
+
 @hookimpl
 def lfdkit_register_interfaces() -> list[type]:
-    return [LasaSpec, FilesSpec]
+    return [LasaSpec, FilesSpec, SyntheticDoorSpec]

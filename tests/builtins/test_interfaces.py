@@ -69,3 +69,23 @@ def test_specs_registered_and_documented():
 
     names = {c.type_name() for c in get_registry().spec_classes("interface")}
     assert {"lasa", "files"} <= names
+
+
+def test_synthetic_door_from_mapping(rng):
+    from lfdkit.builtins.interfaces import SyntheticDoorSpec
+
+    src = lfdkit.build("interface", {"type": "synthetic_door", "radii": [0.4, 1], "seed": 2,
+                                     "target_angle_deg": 90, "samples": 50})
+    demos = src.load(rng)
+    assert [d.name for d in demos] == ["door-r0.4-0", "door-r0.4-1", "door-r1-0", "door-r1-1"]
+    assert all(len(d) == 50 for d in demos)
+    assert demos[0].attrs["target_angle"] == pytest.approx(np.pi / 2)
+    again = lfdkit.build("interface", {"type": "synthetic_door", "radii": [0.4, 1], "seed": 2,
+                                       "target_angle_deg": 90, "samples": 50})
+    np.testing.assert_array_equal(again.load(np.random.default_rng(99))[3]["x"], demos[3]["x"])
+    for bad in ({"target_angle_deg": 180}, {"samples": 1}, {"radii": [0.5, -1]},
+                {"pause_probability": 1.5}, {"noise": -0.1}, {"radius": [1]}):
+        with pytest.raises(SpecError):
+            lfdkit.build("interface", {"type": "synthetic_door", **bad})
+    doc = SyntheticDoorSpec.__doc__ or ""
+    assert all(name in doc for name in SyntheticDoorSpec.model_fields if name != "type")
