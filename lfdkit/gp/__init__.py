@@ -1,0 +1,4 @@
+"""GP numerics: kernels, safe Cholesky, exact and replicated inference, optimisation.
+
+Imports no pydantic, pluggy or YAML: arrays in, arrays (or small named results) out.
+"""

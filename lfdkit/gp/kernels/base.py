@@ -1,0 +1,243 @@
+"""The abstract covariance function of lfdkit, in torch float64.
+
+How to write a kernel (built-in or in a plugin package)
+--------------------------------------------------------
+Subclass :class:`Kernel`, set the class attribute ``type_name`` to the name the kernel
+is registered under (the ``type:`` of the task file), declare its positive hyperparameters
+with :meth:`Kernel._add_parameter` in ``__init__`` and implement :meth:`Kernel.forward`
+(and, for speed, :meth:`Kernel.forward_diag`)::
+
+    class Cosine(Kernel):
+        type_name = "cosine"
+
+        def __init__(self, period=1.0, variance=1.0, active_dims=None, **hp):
+            super().__init__(active_dims=active_dims, **hp)
+            self._add_parameter("period", period)
+            self._add_parameter("variance", variance)
+
+        def forward(self, X1, X2):              # (n1, d), (n2, d) -> (n1, n2)
+            d = X1[:, None, 0] - X2[None, :, 0]
+            return self.variance.value * torch.cos(2 * torch.pi * d / self.period.value)
+
+        def forward_diag(self, X):              # (n, d) -> (n,)
+            return self.variance.value.expand(X.shape[0])
+
+Rules:
+
+- ``forward``/``forward_diag`` receive float64 tensors whose columns are already restricted
+  to ``active_dims``; they must be differentiable by autograd with respect to the
+  hyperparameter tensors (use ``param.value``; never ``.item()`` or numpy inside).
+- Every hyperparameter is a :class:`lfdkit.gp.params.Parameter` (positive, stored raw behind a
+  transform, with bounds, ``fixed`` and an optional prior). Kernels made of other kernels
+  return them from :meth:`Kernel.children`; their parameters are then found recursively.
+- :meth:`Kernel.to_spec` returns the task-file mapping with the current hyperparameter values;
+  ``lfdkit.build("kernel", k.to_spec())`` must give an equal kernel (this is how kernels are
+  saved). The default implementation emits ``type``, every parameter by name,
+  :meth:`Kernel.spec_extra` (non-hyperparameter settings such as Matérn's ``nu``),
+  ``active_dims``, and ``fixed`` / ``bounds`` when they differ from the defaults.
+  Priors are not serialised.
+- :func:`lfdkit.testing.kernels.check_kernel` runs the contract every kernel must satisfy.
+
+Common constructor keywords (``**hp`` above): ``fixed`` (names of parameters never optimised),
+``bounds`` (name -> (lower, upper) on the positive value), ``priors`` (name -> prior) and
+``transform`` (``"exp"`` or ``"softplus"``).
+"""
+
+from __future__ import annotations
+
+import copy
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar, Iterable, Iterator, Mapping, Sequence
+
+import numpy as np
+import torch
+
+from lfdkit.gp.params import DEFAULT_BOUNDS, DTYPE, Parameter, Prior
+
+ArrayLike = Any
+
+
+def as_tensor(X: ArrayLike) -> torch.Tensor:
+    """``X`` as a 2-D float64 tensor (a 1-D input is one column)."""
+    t = torch.as_tensor(X, dtype=DTYPE) if not isinstance(X, torch.Tensor) else X.to(DTYPE)
+    if t.ndim == 1:
+        t = t[:, None]
+    if t.ndim != 2:
+        raise ValueError(f"kernel inputs must have shape (n, d), got {tuple(t.shape)}")
+    return t
+
+
+class Kernel(ABC):
+    """A covariance function k(x, x') on rows of (n, d) float64 inputs.
+
+    Args:
+        active_dims: the input columns this kernel sees (``None``: all columns).
+        fixed: names of hyperparameters that are never optimised.
+        bounds: name -> (lower, upper) bounds on the positive value (default (1e-5, 1e5)).
+        priors: name -> prior with ``log_prob(value)``.
+        transform: positivity transform of every hyperparameter, ``"exp"`` or ``"softplus"``.
+    """
+
+    #: Registered type name (``type:`` in the task file); subclasses set it.
+    type_name: ClassVar[str] = ""
+
+    def __init__(
+        self,
+        active_dims: Sequence[int] | None = None,
+        *,
+        fixed: Iterable[str] = (),
+        bounds: Mapping[str, tuple[float, float]] | None = None,
+        priors: Mapping[str, Prior] | None = None,
+        transform: str = "exp",
+    ):
+        self.active_dims: list[int] | None = None if active_dims is None else [int(i) for i in active_dims]
+        self._params: dict[str, Parameter] = {}
+        self._fixed = set(fixed)
+        self._bounds = dict(bounds or {})
+        self._priors = dict(priors or {})
+        self._transform = transform
+
+    # ----------------------------------------------------------- parameters
+    def _add_parameter(self, name: str, value: float | Sequence[float] | Parameter) -> Parameter:
+        """Declare a positive hyperparameter ``name`` (accessible as ``self.<name>``)."""
+        if isinstance(value, Parameter):
+            p = value
+        else:
+            p = Parameter(
+                value,
+                transform=self._transform,
+                bounds=tuple(self._bounds[name]) if name in self._bounds else None,  # type: ignore[arg-type]
+                fixed=name in self._fixed,
+                prior=self._priors.get(name),
+            )
+        self._params[name] = p
+        return p
+
+    def __getattr__(self, name: str) -> Any:
+        params = self.__dict__.get("_params")
+        if params is not None and name in params:
+            return params[name]
+        raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}")
+
+    def children(self) -> list["Kernel"]:
+        """Sub-kernels (for composite kernels); their parameters are found recursively."""
+        return []
+
+    def named_parameters(self, prefix: str = "") -> Iterator[tuple[str, Parameter]]:
+        """Every hyperparameter, fixed ones included, as ``(dotted name, Parameter)``."""
+        for name, p in self._params.items():
+            yield prefix + name, p
+        for i, child in enumerate(self.children()):
+            yield from child.named_parameters(f"{prefix}{i}.")
+
+    def parameters(self) -> list[Parameter]:
+        """The free (not fixed) hyperparameters, in a fixed order: what the optimiser sees."""
+        return [p for _, p in self.named_parameters() if not p.fixed]
+
+    def get_unconstrained(self) -> np.ndarray:
+        """Flat vector of the raw values of the free parameters."""
+        ps = self.parameters()
+        return np.concatenate([p.get_raw() for p in ps]) if ps else np.zeros(0)
+
+    def set_unconstrained(self, theta: np.ndarray) -> None:
+        """Set the raw values of the free parameters from a flat vector."""
+        set_unconstrained(self.parameters(), theta)
+
+    def unconstrained_bounds(self) -> list[tuple[float | None, float | None]]:
+        """L-BFGS-B box on the raw vector."""
+        return [b for p in self.parameters() for b in p.raw_bounds()]
+
+    def log_prior(self) -> torch.Tensor:
+        """Sum of the log priors of all free parameters."""
+        out = torch.zeros((), dtype=DTYPE)
+        for p in self.parameters():
+            out = out + p.log_prior()
+        return out
+
+    # --------------------------------------------------------------- maths
+    @abstractmethod
+    def forward(self, X1: torch.Tensor, X2: torch.Tensor) -> torch.Tensor:
+        """Covariance matrix, shape (n1, n2), from inputs (n1, d) and (n2, d) on active_dims."""
+
+    def forward_diag(self, X: torch.Tensor) -> torch.Tensor:
+        """k(x_i, x_i), shape (n,). Default: the diagonal of ``forward(X, X)`` (override it)."""
+        return torch.diagonal(self.forward(X, X))
+
+    def _select(self, X: torch.Tensor) -> torch.Tensor:
+        if self.active_dims is None:
+            return X
+        if max(self.active_dims) >= X.shape[1]:
+            raise ValueError(f"active_dims {self.active_dims} out of range for inputs with {X.shape[1]} columns")
+        return X[:, self.active_dims]
+
+    def K(self, X1: ArrayLike, X2: ArrayLike | None = None) -> torch.Tensor:
+        """Differentiable covariance tensor (n1, n2); ``X2=None`` means ``X2 = X1``."""
+        A = self._select(as_tensor(X1))
+        B = A if X2 is None else self._select(as_tensor(X2))
+        return self.forward(A, B)
+
+    def Kdiag(self, X: ArrayLike) -> torch.Tensor:
+        """Differentiable diagonal tensor (n,)."""
+        return self.forward_diag(self._select(as_tensor(X)))
+
+    def __call__(self, X1: ArrayLike, X2: ArrayLike | None = None) -> np.ndarray:
+        """The covariance matrix (n1, n2) as a numpy float64 array."""
+        with torch.no_grad():
+            return self.K(X1, X2).numpy().copy()
+
+    def diag(self, X: ArrayLike) -> np.ndarray:
+        """k(x_i, x_i) as a numpy array of shape (n,)."""
+        with torch.no_grad():
+            return self.Kdiag(X).numpy().copy()
+
+    # --------------------------------------------------------------- specs
+    def spec_extra(self) -> dict[str, Any]:
+        """Settings other than hyperparameters to put in the spec (e.g. ``{"nu": 2.5}``)."""
+        return {}
+
+    def to_spec(self) -> dict[str, Any]:
+        """The task-file mapping with the current values; ``lfdkit.build("kernel", ...)`` accepts it."""
+        spec: dict[str, Any] = {"type": self.type_name}
+        spec.update(self.spec_extra())
+        for name, p in self._params.items():
+            spec[name] = p.tolist()
+        if self.active_dims is not None:
+            spec["active_dims"] = list(self.active_dims)
+        fixed = sorted(n for n, p in self._params.items() if p.fixed)
+        if fixed:
+            spec["fixed"] = fixed
+        bounds = {n: list(p.bounds) for n, p in self._params.items() if p.bounds != DEFAULT_BOUNDS}
+        if bounds:
+            spec["bounds"] = bounds
+        return spec
+
+    def copy(self) -> "Kernel":
+        """A deep, independent copy (own parameter tensors)."""
+        return copy.deepcopy(self)
+
+    def __repr__(self) -> str:
+        inner = ", ".join(f"{k}={v!r}" for k, v in self.to_spec().items() if k != "type")
+        return f"{type(self).__name__}({inner})"
+
+    # -------------------------------------------------------------- algebra
+    def __add__(self, other: "Kernel") -> "Kernel":
+        from lfdkit.gp.kernels.combination import Sum
+
+        return Sum([self, other])
+
+    def __mul__(self, other: "Kernel") -> "Kernel":
+        from lfdkit.gp.kernels.combination import Product
+
+        return Product([self, other])
+
+
+def set_unconstrained(params: Sequence[Parameter], theta: np.ndarray) -> None:
+    """Distribute a flat raw vector over ``params`` (in order)."""
+    theta = np.asarray(theta, dtype=np.float64).reshape(-1)
+    total = sum(p.size for p in params)
+    if theta.size != total:
+        raise ValueError(f"expected {total} unconstrained values, got {theta.size}")
+    i = 0
+    for p in params:
+        p.set_raw(theta[i:i + p.size])
+        i += p.size

@@ -1,0 +1,1 @@
+"""Runtime policy classes (what ``lfdkit.build("policy", ...)`` returns)."""

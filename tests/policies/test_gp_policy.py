@@ -1,0 +1,85 @@
+import json
+
+import numpy as np
+import pytest
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process import kernels as skk
+
+import lfdkit
+from lfdkit.gp.kernels import SE, Matern
+from lfdkit.policies.gp import GPPolicy
+
+rng = np.random.default_rng(0)
+X = rng.uniform(0, 5, (40, 2))
+Y = np.c_[np.sin(X[:, 0]) + 0.1 * rng.normal(size=40), 3.0 * np.cos(X[:, 1]) + 5.0]
+Xs = rng.uniform(0, 5, (30, 2))
+
+
+@pytest.mark.parametrize("normalize_y", [False, True])
+@pytest.mark.parametrize(
+    "kernel,sk",
+    [
+        (SE([0.7, 1.3], 2.0), skk.ConstantKernel(2.0) * skk.RBF([0.7, 1.3])),
+        (Matern(2.5, 0.8, 1.5), skk.ConstantKernel(1.5) * skk.Matern(0.8, nu=2.5)),
+    ],
+)
+def test_fixed_hyperparameters_equal_sklearn(kernel, sk, normalize_y):
+    pol = GPPolicy(kernel, noise=0.05, optimize=False, normalize_y=normalize_y).fit(X, Y)
+    p = pol.predict(Xs, full_cov=True)
+    ref = GaussianProcessRegressor(sk + skk.WhiteKernel(0.05), alpha=0.0, optimizer=None, normalize_y=normalize_y)
+    ref.fit(X, Y)
+    mean, std = ref.predict(Xs, return_std=True)
+    assert p.mean.shape == p.var.shape == (30, 2) and p.cov.shape == (2, 30, 30)
+    np.testing.assert_allclose(p.mean, mean, atol=1e-10)
+    np.testing.assert_allclose(p.std, std, atol=1e-10)
+    np.testing.assert_allclose(np.diagonal(p.cov, axis1=1, axis2=2).T, p.var, atol=1e-12)
+    np.testing.assert_allclose(p.latent_var + p.noise_var, p.var)
+    assert pol.log_marginal_likelihood() == pytest.approx(ref.log_marginal_likelihood_value_, rel=1e-10)
+
+
+def test_optimised_fit_matches_sklearn_and_reports():
+    pol = GPPolicy(SE(1.0, 1.0), noise=0.1, restarts=2, normalize_y=True).fit(X, Y[:, :1])
+    ref = GaussianProcessRegressor(
+        skk.ConstantKernel(1.0) * skk.RBF(1.0) + skk.WhiteKernel(0.1), alpha=0.0, normalize_y=True, n_restarts_optimizer=2
+    ).fit(X, Y[:, 0])
+    info = pol.fit_info
+    assert info["lml"] == pytest.approx(ref.log_marginal_likelihood_value_, abs=1e-6)
+    assert info["outputs"][0]["success"] and info["N"] == 40 and not info["replicated"]
+    json.dumps(info)
+
+
+def test_per_sample_noise_is_added():
+    nv = np.full((40, 2), 0.02)
+    a = GPPolicy(SE(1.0), noise=0.05, optimize=False, normalize_y=False).fit(X, Y, noise_var=nv)
+    b = GPPolicy(SE(1.0), noise=0.07, optimize=False, normalize_y=False).fit(X, Y)
+    np.testing.assert_allclose(a.predict(Xs).mean, b.predict(Xs).mean, atol=1e-12)
+    pa = a.predict(Xs, noise_var=np.full((30, 1), 0.5))
+    np.testing.assert_allclose(pa.noise_var, 0.55)
+
+
+def test_save_load_roundtrip_identical(tmp_path):
+    Xr = np.repeat(X, 3, axis=0)
+    Yr = np.repeat(Y, 3, axis=0) + 0.1 * rng.normal(size=(120, 2))
+    pol = lfdkit.build(
+        "policy", {"type": "gp", "kernel": {"type": "matern", "nu": 1.5, "lengthscale": [1.0, 1.0]}, "restarts": 1}
+    ).fit(Xr, Yr)
+    assert pol.fit_info["replicated"] and pol.fit_info["n_unique"] == 40
+    pol.save(tmp_path / "policy")
+    meta = json.loads((tmp_path / "policy" / "policy.json").read_text())
+    assert meta["lfdkit_version"] == lfdkit.__version__ and meta["shapes"]["N"] == 120
+    for loaded in (lfdkit.load_policy(tmp_path / "policy"), GPPolicy.load(tmp_path / "policy")):
+        a, b = pol.predict(Xs, full_cov=True), loaded.predict(Xs, full_cov=True)
+        assert np.array_equal(a.mean, b.mean) and np.array_equal(a.var, b.var) and np.array_equal(a.cov, b.cov)
+        assert loaded.gps[1].kernel.to_spec() == pol.gps[1].kernel.to_spec()
+    with np.load(tmp_path / "policy" / "arrays.npz", allow_pickle=False) as z:
+        assert "X" in z.files
+
+
+def test_predict_before_fit_and_shape_errors():
+    pol = GPPolicy(SE(1.0))
+    with pytest.raises(RuntimeError):
+        pol.predict(Xs)
+    pol.optimize = False
+    pol.fit(X, Y)
+    with pytest.raises(ValueError):
+        pol.predict(Xs[:, :1])
