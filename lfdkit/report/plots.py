@@ -36,7 +36,7 @@ def _query_sets(ctx: RunContext) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """
     if _phase_only(ctx):
         s = np.linspace(0.0, 1.0, 400)
-        return [("policy", s[:, None], s)]
+        return [("", s[:, None], s)]
     out, seen = [], set()
     for d in ctx.dataset:
         key = tuple(sorted((k, str(v)) for k, v in d.attrs.items() if k in ctx.input_names))
@@ -97,7 +97,7 @@ def plot_policy(ctx: RunContext) -> str:
             m, sd = pred.mean[:, j], np.sqrt(np.maximum(pred.var[:, j], 0.0))
             ax.fill_between(s, m - Z95 * sd, m + Z95 * sd, color=color, alpha=0.25, lw=0,
                             label="95% band" if i == 0 and j == 0 else None)
-            ax.plot(s, m, color=color, lw=1.8, label=f"mean ({label})" if j == 0 else None)
+            ax.plot(s, m, color=color, lw=1.8, label=(f"mean ({label})" if label else "mean") if j == 0 else None)
             ax.set_ylabel(_label(ctx, name))
     axes[-1, 0].set_xlabel("phase s")
     axes[0, 0].legend(fontsize=7)
@@ -115,7 +115,7 @@ def plot_path_xy(ctx: RunContext) -> str:
         mx, my = pred.mean[:, 0], pred.mean[:, 1]
         sx, sy = np.sqrt(pred.var[:, 0]), np.sqrt(pred.var[:, 1])
         _band_xy(ax, mx, my, sx, sy, f"C{i}")
-        ax.plot(mx, my, color=f"C{i}", lw=2, label=f"policy mean ({label})")
+        ax.plot(mx, my, color=f"C{i}", lw=2, label=f"policy mean ({label})" if label else "policy mean")
         ax.plot(mx[-1], my[-1], "o", color=f"C{i}")
     ax.set_xlabel(_label(ctx, xo))
     ax.set_ylabel(_label(ctx, yo))

@@ -25,7 +25,7 @@ from __future__ import annotations
 from typing import Annotated, Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict, GetCoreSchemaHandler
-from pydantic_core import core_schema
+from pydantic_core import PydanticCustomError, core_schema
 
 
 class ComponentSpec(BaseModel):
@@ -66,6 +66,18 @@ class _ComponentMarker:
 
         classes = get_registry().spec_classes(self.kind)
         choices = {cls.type_name(): handler.generate_schema(cls) for cls in classes}
+        if not choices:  # no component of this kind installed: every value is an error
+            kind = self.kind
+
+            def _none_installed(value: Any) -> Any:
+                raise PydanticCustomError(f"lfdkit_component_{kind}", "no {kind} types are installed", {"kind": kind})
+
+            def _js(_schema: Any, _handler: Any) -> dict[str, Any]:
+                return {"description": f"no {kind} types are installed", "not": {}}
+
+            return core_schema.no_info_plain_validator_function(
+                _none_installed, metadata={"pydantic_js_functions": [_js]}
+            )
         return core_schema.tagged_union_schema(
             choices=choices,
             discriminator="type",

@@ -1,0 +1,114 @@
+"""The command line (lfdkit.cli): exit codes, one-line errors, no tracebacks, nothing written on error."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lfdkit import __version__
+from tests.core.test_plugins import lfdkit_cli
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def assert_user_error(res, *fragments: str) -> None:
+    assert res.returncode != 0
+    text = res.stdout + res.stderr
+    assert "Traceback" not in text
+    for f in fragments:
+        assert f in text, text
+
+
+def test_version() -> None:
+    res = lfdkit_cli("--version")
+    assert res.returncode == 0 and res.stdout.strip() == f"lfdkit {__version__}"
+
+
+def test_schema_is_json() -> None:
+    res = lfdkit_cli("schema")
+    schema = json.loads(res.stdout)
+    assert "policy" in schema["properties"] and "outputs" in schema["required"]
+
+
+def test_validate_ok_and_bad(task_file: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(task_file.read_text().replace("noise: 0.01", "noise: -1"))
+    res = lfdkit_cli("validate", str(task_file), str(bad))
+    assert res.returncode == 1
+    assert f"{task_file}: ok" in res.stdout
+    assert f"{bad}:13:10: policy.noise: Input should be greater than 0, got -1" in res.stdout
+
+
+def test_run_bad_task_writes_nothing(task_file: Path, tmp_path: Path) -> None:
+    task_file.write_text(task_file.read_text().replace("type: se", "type: nope"))
+    out = tmp_path / "out"
+    res = lfdkit_cli("run", str(task_file), "--out", str(out))
+    assert_user_error(res, "policy.kernel: unknown kernel type 'nope'")
+    assert not out.exists()
+
+
+def test_run_nan_in_demonstrations(task_file: Path, demo_dir: Path, tmp_path: Path) -> None:
+    bad = dict(np.load(demo_dir / "d2.npz"))
+    bad["y"][17] = np.nan
+    before = {p.name: p.read_bytes() for p in demo_dir.iterdir()}
+    np.savez(demo_dir / "d2.npz", **bad)
+    out = tmp_path / "out"
+    res = lfdkit_cli("run", str(task_file), "--out", str(out))
+    assert_user_error(res, "d2", "y")
+    assert not out.exists()
+    assert {p.name for p in demo_dir.iterdir()} == set(before)
+
+
+def test_run_missing_output_channel(task_file: Path, tmp_path: Path) -> None:
+    task_file.write_text(task_file.read_text().replace("outputs: [x, y]", "outputs: [x, z]"))
+    res = lfdkit_cli("run", str(task_file), "--out", str(tmp_path / "out"))
+    assert_user_error(res, "no channel or attribute 'z'")
+    assert not (tmp_path / "out").exists()
+
+
+def test_debug_shows_traceback(task_file: Path, tmp_path: Path) -> None:
+    task_file.write_text(task_file.read_text().replace("type: se", "type: nope"))
+    res = lfdkit_cli("--debug", "run", str(task_file), "--out", str(tmp_path / "o"))
+    assert res.returncode != 0 and "Traceback" in res.stderr
+
+
+def test_out_is_a_file(task_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "file.txt"
+    out.write_text("mine")
+    res = lfdkit_cli("run", str(task_file), "--out", str(out))
+    assert_user_error(res, "not a folder")
+    assert out.read_text() == "mine"
+
+
+def test_run_small_task_outputs(task_file: Path, tmp_path: Path) -> None:
+    task_file.write_text(task_file.read_text().replace("plots: false", "plots: true"))
+    out = tmp_path / "out"
+    res = lfdkit_cli("run", str(task_file), "--out", str(out), "--seed", "3")
+    assert res.returncode == 0, res.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["task"] == "tiny" and report["seed"] == 3 and report["lfdkit_version"] == __version__
+    assert set(report["timings_s"]) >= {"acquire", "learn", "evaluate", "report"}
+    assert len(report["metrics"]["r2_per_fold"]) == 4
+    for png in ("demonstrations.png", "policy.png", "path_xy.png", "heldout.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_handwriting_task_end_to_end(tmp_path: Path) -> None:
+    """The README's main example: LASA GShape, leave-one-demonstration-out over all 7."""
+    shutil.copy(REPO / "tasks" / "handwriting.yaml", tmp_path / "handwriting.yaml")
+    out = tmp_path / "out"
+    res = lfdkit_cli("run", "handwriting.yaml", "--out", str(out), "--quiet", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    m = json.loads((out / "report.json").read_text())["metrics"]
+    assert len(m["r2_per_fold"]) == 7
+    assert m["r2"] >= 0.94
+    assert 0.85 <= m["coverage95"] <= 1.0
+    import lfdkit
+
+    policy = lfdkit.load_policy(out / "policy")
+    p = policy.predict(np.linspace(0, 1, 5)[:, None])
+    assert p.mean.shape == (5, 2) and np.all(p.var > 0)

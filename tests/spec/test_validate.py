@@ -1,0 +1,120 @@
+"""Every class of bad task file gives FILE:LINE:COL: path: message lines (lfdkit.spec.validate)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from lfdkit.errors import SpecError
+from lfdkit.spec.validate import load_task_file, validate_component
+from tests.conftest import VALID_TASK
+
+
+def problems_of(tmp_path: Path, text: str) -> list[str]:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(SpecError) as info:
+        load_task_file(path)
+    assert info.value.problems
+    for line in info.value.problems:
+        assert line.startswith(f"{path}:"), line
+    return info.value.problems
+
+
+def test_valid_task_loads(task_file: Path) -> None:
+    task = load_task_file(task_file)
+    assert task.name == "tiny"
+    assert task.policy.kernel.lengthscale == 0.2
+    assert task.base_dir == task_file.parent.resolve()
+
+
+def test_yaml_syntax_error(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, "name: x\npolicy: [1, 2\n")
+    assert ":3:1: (yaml):" in msg or ":2:" in msg
+
+
+def test_duplicate_key(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK + "seed: 3\n")
+    assert ":20:1: seed: duplicate key (first given on line 2)" in msg
+
+
+def test_top_level_not_a_mapping(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, "- a\n- b\n")
+    assert ":1:1: (top level): a task file must be a mapping" in msg
+
+
+def test_unknown_key_points_at_the_key(tmp_path: Path) -> None:
+    text = VALID_TASK.replace("    variance: 1.0\n", "    variance: 1.0\n    lenghtscale: 3\n")
+    (msg,) = problems_of(tmp_path, text)
+    assert msg.endswith(":13:5: policy.kernel.lenghtscale: unknown key"), msg
+
+
+def test_unknown_type_lists_installed_and_suggests(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("type: se", "type: sqe"))
+    assert ":10:5: policy.kernel: unknown kernel type 'sqe'; installed kernel types:" in msg
+    assert "matern" in msg and "did you mean 'se'?" in msg
+
+
+def test_unknown_plugin_kind_type(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("type: files", "type: filez"))
+    assert "demonstrations: unknown interface type 'filez'" in msg and "did you mean 'files'?" in msg
+
+
+def test_missing_type(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("    type: se\n", ""))
+    assert "policy.kernel: missing 'type' of this kernel" in msg
+
+
+def test_missing_required_field(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("outputs: [x, y]\n", ""))
+    assert ":1:1: outputs: required field is missing" in msg
+
+
+@pytest.mark.parametrize("bad", [".nan", ".inf", "-.inf"])
+def test_non_finite_number(tmp_path: Path, bad: str) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("noise: 0.01", f"noise: {bad}"))
+    assert ":13:10: policy.noise: must be a finite number" in msg
+
+
+@pytest.mark.parametrize("bad", ["0", "-0.5"])
+def test_non_positive_number(tmp_path: Path, bad: str) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("lengthscale: 0.2", f"lengthscale: {bad}"))
+    assert ":11:18: policy.kernel.lengthscale: Input should be greater than 0" in msg
+
+
+def test_string_for_number(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("variance: 1.0", "variance: big"))
+    assert "policy.kernel.variance: Input should be a valid number, got 'big'" in msg
+
+
+def test_list_element_error_has_index(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("lengthscale: 0.2", "lengthscale: [0.2, -1]"))
+    assert "policy.kernel.lengthscale[1]: Input should be greater than 0" in msg
+
+
+def test_unknown_metric(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("coverage95]", "coverage99]"))
+    assert "evaluate.metrics[3]: unknown metric 'coverage99'" in msg
+
+
+def test_several_problems_reported_together(tmp_path: Path) -> None:
+    text = VALID_TASK.replace("noise: 0.01", "noise: -1").replace("seed: 1", "seed: one")
+    lines = problems_of(tmp_path, text)
+    assert len(lines) == 2
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(SpecError, match="no such task file"):
+        load_task_file(tmp_path / "nope.yaml")
+
+
+def test_build_error_without_file() -> None:
+    with pytest.raises(SpecError) as info:
+        validate_component("kernel", {"type": "se", "lengthscale": -1})
+    assert info.value.problems == ["lengthscale: Input should be greater than 0, got -1"]
+
+
+def test_build_unknown_kind() -> None:
+    with pytest.raises(SpecError, match="unknown component kind 'kernal'"):
+        validate_component("kernal", {"type": "se"})
