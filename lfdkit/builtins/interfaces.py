@@ -187,6 +187,74 @@ class SyntheticDoorSpec(_InterfaceSpec):
                            angle_jitter=math.radians(self.angle_jitter_deg), **params)
 
 
+def _distinct(values: list[Any], what: str) -> list[Any]:
+    if len(set(values)) != len(values):
+        raise ValueError(f"a {what} is listed twice")
+    return values
+
+
+class LettersSpec(_InterfaceSpec):
+    """The letters dataset of thesis 6.6.2 (Table 6.1), built from LASA letter shapes.
+
+    For every letter, size and demo: LASA demonstration ``demo`` of the letter's shape, scaled
+    uniformly so that its height is ``size × unit_height`` mm (this is how the sizes arise; see
+    :mod:`lfdkit.data.letters`). Channels ``x``, ``y`` (mm), ``dx``, ``dy`` (mm/s); attrs
+    ``letter`` (categorical), ``size`` (integer), ``demo``, ``shape``; names
+    ``<letter>-<size>-<demo>``. The defaults give 4 × 5 × 5 = 100 demonstrations.
+
+    Fields:
+        letters: LASA letters among C, G, J, L, N, P, R, S, W, Z (default ``[C, G, N, S]``).
+        sizes: integer sizes iota (default ``[2, 3, 4, 5, 6]``).
+        demos: LASA demonstration indices 0-6 used as the replicates (default ``[0, 1, 2, 3, 4]``).
+        unit_height: height of one size unit in mm (default 8.0).
+        subsample: keep every k-th of the 1000 samples (default 1).
+        resample: instead of ``subsample``, this many evenly spaced samples in time (default none).
+    """
+
+    type: Literal["letters"] = "letters"
+    letters: list[str] = Field(["C", "G", "N", "S"], min_length=1, description="LASA letters")
+    sizes: list[PositiveInt] = Field([2, 3, 4, 5, 6], min_length=1, description="sizes iota; height = iota * unit_height")
+    demos: list[NonNegativeInt] = Field([0, 1, 2, 3, 4], min_length=1, description="LASA demo indices 0-6")
+    unit_height: PositiveFloat = Field(8.0, description="height of one size unit, mm")
+    subsample: PositiveInt = Field(1, description="keep every k-th of the 1000 samples")
+    resample: PositiveInt | None = Field(
+        None, description="instead of subsample: this many evenly spaced samples in time (>= 2)")
+
+    @field_validator("letters")
+    @classmethod
+    def _known_letters(cls, letters: list[str]) -> list[str]:
+        from lfdkit.data.letters import LETTER_SHAPES
+
+        bad = [c for c in letters if c not in LETTER_SHAPES]
+        if bad:
+            raise ValueError(f"{bad} are not LASA letters; choose from {', '.join(LETTER_SHAPES)}")
+        return _distinct(letters, "letter")
+
+    @field_validator("sizes")
+    @classmethod
+    def _sizes(cls, sizes: list[int]) -> list[int]:
+        return _distinct(sizes, "size")
+
+    @field_validator("demos")
+    @classmethod
+    def _demos(cls, demos: list[int]) -> list[int]:
+        if any(i > 6 for i in demos):
+            raise ValueError("LASA demonstration indices are 0-6")
+        return _distinct(demos, "demonstration index")
+
+    @field_validator("resample")
+    @classmethod
+    def _two_samples(cls, n: int | None) -> int | None:
+        return _check_resample(n)
+
+    def build(self) -> Any:
+        from lfdkit.data.sources import LettersSource
+
+        return LettersSource(letters=tuple(self.letters), sizes=tuple(self.sizes),
+                             demos=tuple(self.demos), unit_height=self.unit_height,
+                             subsample=self.subsample, resample=self.resample)
+
+
 @hookimpl
 def lfdkit_register_interfaces() -> list[type]:
-    return [LasaSpec, FilesSpec, SyntheticDoorSpec]
+    return [LasaSpec, FilesSpec, SyntheticDoorSpec, LettersSpec]

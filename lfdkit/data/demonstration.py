@@ -38,11 +38,17 @@ AttrValue = Union[float, int, str]
 #: Names with a fixed meaning in a design; a channel or attr may not use them.
 RESERVED_NAMES: frozenset[str] = frozenset({"t", "phase"})
 
+#: Relative tolerance on the time steps under which sampling counts as uniform in :func:`phase`.
+UNIFORM_RTOL = 1e-9
+
 
 def phase(t: np.ndarray) -> np.ndarray:
     """Phase ``s = (t - t0) / (t_end - t0)`` of sample times ``t`` (``(T,)`` s), in ``[0, 1]``.
 
     The first sample has phase 0 and the last phase 1; needs ``T >= 2`` and ``t_end > t0``.
+    Uniformly sampled times (every step within ``UNIFORM_RTOL`` of the mean step, relative)
+    give exactly ``np.linspace(0, 1, T)``, so demonstrations with the same number of uniform
+    samples share bit-identical phases and their inputs replicate exactly (thesis 6.5).
     """
     t = np.asarray(t, dtype=np.float64)
     if t.ndim != 1 or t.size < 2:
@@ -50,6 +56,10 @@ def phase(t: np.ndarray) -> np.ndarray:
     span = t[-1] - t[0]
     if not span > 0:
         raise DataError(f"phase needs t_end > t0, got t0={t[0]!r}, t_end={t[-1]!r}")
+    steps = np.diff(t)
+    mean_step = span / (t.size - 1)
+    if np.all(np.abs(steps - mean_step) <= UNIFORM_RTOL * mean_step):
+        return np.linspace(0.0, 1.0, t.size)
     s = (t - t[0]) / span
     s[0], s[-1] = 0.0, 1.0  # exact end points despite rounding
     return s
@@ -445,4 +455,4 @@ class Dataset(Sequence[Demonstration]):
         return self.split([self._demos[i].name for i in sorted(test)])
 
 
-__all__ = ["AttrValue", "Dataset", "Demonstration", "RESERVED_NAMES", "phase"]
+__all__ = ["AttrValue", "Dataset", "Demonstration", "RESERVED_NAMES", "UNIFORM_RTOL", "phase"]

@@ -67,4 +67,24 @@ class FileSource:
         return _thin(demos, self.subsample, self.resample)
 
 
-__all__ = ["FileSource", "LasaSource"]
+@dataclass(frozen=True)
+class LettersSource:
+    """The letters dataset of thesis 6.6.2 (see :func:`lfdkit.data.letters.load_letters`)."""
+
+    letters: tuple[str, ...] = ("C", "G", "N", "S")
+    sizes: tuple[int, ...] = (2, 3, 4, 5, 6)
+    demos: tuple[int, ...] = (0, 1, 2, 3, 4)
+    unit_height: float = 8.0
+    subsample: int = 1
+    resample: int | None = None
+
+    def load(self, rng: np.random.Generator | None = None,
+             base_dir: PathLike | None = None) -> list[Demonstration]:
+        """Letter by letter, size by size, demo by demo; ``rng`` and ``base_dir`` are unused."""
+        from lfdkit.data.letters import load_letters
+
+        return list(load_letters(self.letters, self.sizes, self.demos, self.unit_height,
+                                 self.subsample, self.resample))
+
+
+__all__ = ["FileSource", "LasaSource", "LettersSource"]

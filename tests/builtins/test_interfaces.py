@@ -89,3 +89,20 @@ def test_synthetic_door_from_mapping(rng):
             lfdkit.build("interface", {"type": "synthetic_door", **bad})
     doc = SyntheticDoorSpec.__doc__ or ""
     assert all(name in doc for name in SyntheticDoorSpec.model_fields if name != "type")
+
+
+def test_letters_from_mapping(rng):
+    from lfdkit.builtins.interfaces import LettersSpec
+
+    src = lfdkit.build("interface", {"type": "letters", "letters": ["G", "W"], "sizes": [3, 5],
+                                     "demos": [0, 1], "resample": 30})
+    demos = src.load(rng)
+    assert [d.name for d in demos][:3] == ["G-3-0", "G-3-1", "G-5-0"] and len(demos) == 8
+    assert all(len(d) == 30 for d in demos)
+    assert len(lfdkit.build("interface", {"type": "letters", "subsample": 50}).load(rng)) == 100
+    for bad in ({"letters": ["A"]}, {"sizes": [0]}, {"sizes": [2, 2]}, {"demos": [7]},
+                {"unit_height": 0}, {"resample": 1}):
+        with pytest.raises(SpecError):
+            lfdkit.build("interface", {"type": "letters", **bad})
+    doc = LettersSpec.__doc__ or ""
+    assert all(name in doc for name in LettersSpec.model_fields if name != "type")

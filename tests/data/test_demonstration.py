@@ -122,3 +122,12 @@ def test_dataset_names_unique_and_splits():
         ds.split(["zz"])
     assert ds.channel_names() == ["x", "y"]
     assert ds.n_samples == 44
+
+
+def test_uniform_times_give_bit_identical_phases():
+    a = Demonstration("a", np.arange(25) * 0.004695 + 0.1, {"x": np.zeros(25)})
+    b = Demonstration("b", np.arange(25) * 0.0057 * (1 + 1e-13 * np.arange(25)), {"x": np.zeros(25)})
+    np.testing.assert_array_equal(a.phase, np.linspace(0, 1, 25))
+    np.testing.assert_array_equal(a.phase, b.phase)
+    c = Demonstration("c", [0.0, 0.1, 0.3, 0.4], {"x": np.zeros(4)})  # non-uniform
+    np.testing.assert_allclose(c.phase, [0, 0.25, 0.75, 1])
