@@ -25,7 +25,9 @@ from lfdkit.registry import Entry, Registry
 #: Modules holding the built-in hook implementations.
 BUILTIN_MODULES: tuple[str, ...] = (
     "lfdkit.builtins.kernels",
+    "lfdkit.builtins.structured_kernels",
     "lfdkit.builtins.policies",
+    "lfdkit.builtins.multioutput",
     "lfdkit.builtins.interfaces",
     "lfdkit.builtins.aligners",
     "lfdkit.builtins.uncertainties",
