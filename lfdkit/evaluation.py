@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lfdkit.data.demonstration import Dataset
+from lfdkit.errors import DataError
 
 if TYPE_CHECKING:
     from lfdkit.pipeline import RunContext
@@ -29,46 +30,94 @@ def _score(ctx: RunContext, policy: Any, test: Dataset) -> dict[str, Any]:
     return {"scores": scores, "X": X, "Y": Y, "mean": np.asarray(pred.mean), "var": np.asarray(pred.var)}
 
 
-def _summarise(ctx: RunContext, folds: list[tuple[str, dict[str, Any]]]) -> None:
+def _summarise(ctx: RunContext, folds: list[tuple[str, dict[str, Any]]], prefix: str = "") -> None:
+    """Mean metrics (and per-fold lists) into ``ctx.metrics`` under ``prefix``."""
     names = ctx.task.evaluate.metrics
     for name in names:
         values = [f["scores"][name] for _, f in folds]
-        ctx.metrics[name] = float(np.mean(values))
+        ctx.metrics[f"{prefix}{name}"] = float(np.mean(values))
         if len(folds) > 1:
-            ctx.metrics[f"{name}_per_fold"] = values
-    ctx.details["folds"] = [{"test": label, **f["scores"]} for label, f in folds]
-    ctx.cache["folds"] = folds
+            ctx.metrics[f"{prefix}{name}_per_fold"] = values
+    key = prefix.rstrip(".") or "main"
+    ctx.details.setdefault("folds", {})[key] = [{"test": label, **f["scores"]} for label, f in folds]
+    ctx.cache.setdefault("folds", {})[key] = folds
 
 
-def leave_one_out(ctx: RunContext) -> None:
-    """Refit without each demonstration in turn; score on all samples of the held-out one."""
+def _leave_one_out(ctx: RunContext, spec: Any, prefix: str) -> None:
     data = ctx.dataset
     if len(data) < 2:
-        from lfdkit.errors import DataError
-
         raise DataError("evaluate: leave_one_out needs at least 2 demonstrations")
+    label = f" ({prefix.rstrip('.')})" if prefix else ""
     folds = []
-    for held_out, rest in ctx.progress.track(list(data.leave_one_out()), "leave-one-out folds"):
-        policy = ctx.fit_policy(rest)
+    for held_out, rest in ctx.progress.track(list(data.leave_one_out()), f"leave-one-out folds{label}"):
+        policy = ctx.fit_policy(rest, spec)
         folds.append((held_out.name, _score(ctx, policy, Dataset([held_out]))))
-    _summarise(ctx, folds)
+    _summarise(ctx, folds, prefix)
 
 
-def train_test(ctx: RunContext) -> None:
-    """Fit on the training demonstrations, score on the test ones (named, or a random fraction)."""
+def _stratified_split(ctx: RunContext) -> tuple[Dataset, Dataset]:
+    """The train_test split: named test demonstrations, or a seeded random (stratified) fraction."""
     spec = ctx.task.evaluate
+    data = ctx.dataset
     if spec.test is not None:
-        train, test = ctx.dataset.split(spec.test)
-    else:
-        train, test = ctx.dataset.random_split(spec.test_fraction, ctx.rng)
-    policy = ctx.fit_policy(train)
-    result = _score(ctx, policy, test)
-    _summarise(ctx, [("test", result)])
-    ctx.details["train"] = train.names
-    ctx.details["test"] = test.names
+        return data.split(spec.test)
+    rng = np.random.default_rng(ctx.seed)  # the same split for every variant
+    buckets: dict[tuple[Any, ...], list[str]] = {}
+    for d in data:
+        try:
+            key = tuple(d.attrs[a] for a in spec.stratify or ())
+        except KeyError as exc:
+            raise DataError(f"evaluate.stratify: demonstration {d.name!r} has no attribute {exc.args[0]!r}") from None
+        buckets.setdefault(key, []).append(d.name)
+    test: list[str] = []
+    for names in buckets.values():
+        k = int(round(spec.test_fraction * len(names)))
+        test += [names[i] for i in rng.choice(len(names), size=k, replace=False)]
+    if not test or len(test) == len(data):
+        raise DataError(f"evaluate: test_fraction {spec.test_fraction} leaves no training or no test demonstration")
+    return data.split(test)
 
 
+def _train_test(ctx: RunContext, spec: Any, prefix: str) -> None:
+    train, test = _stratified_split(ctx)
+    policy = ctx.fit_policy(train, spec)
+    _summarise(ctx, [("test", _score(ctx, policy, test))], prefix)
+    ctx.details["split"] = {"train": train.names, "test": test.names}
+
+
+def _matches(d: Any, selector: dict[str, list[Any]]) -> bool:
+    return all(d.attrs.get(k) in vals for k, vals in selector.items())
+
+
+def _named_splits(ctx: RunContext) -> None:
+    """Each ``evaluate.splits`` entry: fit on its train part, test on its test part."""
+    for name, split in ctx.task.evaluate.splits.items():
+        train = ctx.dataset.filter(lambda d, s=split.train: _matches(d, s))
+        test = ctx.dataset.filter(lambda d, s=split.test: _matches(d, s))
+        if len(train) == 0 or len(test) == 0:
+            part = "train" if len(train) == 0 else "test"
+            raise DataError(f"evaluate.splits.{name}.{part}: no demonstration matches {getattr(split, part)}")
+        policy = ctx.fit_policy(train)
+        _summarise(ctx, [(name, _score(ctx, policy, test))], f"{name}.")
+        ctx.details.setdefault("splits", {})[name] = {"train": len(train), "test": len(test)}
+
+
+def _with_variants(protocol: Callable[[RunContext, Any, str], None]) -> Callable[[RunContext], None]:
+    """Run ``protocol`` for the task's policy, then for every variant, then the named splits."""
+
+    def run(ctx: RunContext) -> None:
+        protocol(ctx, None, "")
+        variants = ctx.task.evaluate.variants
+        for name, variant in ctx.progress.track(list(variants.items()), "variants") if variants else ():
+            protocol(ctx, variant.policy, f"{name}.")
+        _named_splits(ctx)
+
+    run.__doc__ = protocol.__doc__
+    return run
+
+
+#: Evaluation protocols by name (``evaluate.protocol``); each records into ``ctx.metrics``.
 PROTOCOLS: dict[str, Callable[[RunContext], None]] = {
-    "leave_one_out": leave_one_out,
-    "train_test": train_test,
+    "leave_one_out": _with_variants(_leave_one_out),
+    "train_test": _with_variants(_train_test),
 }

@@ -57,13 +57,14 @@ class RunContext:
         """``data`` as used for learning (resampled if the task says so)."""
         return data.resample(self.task.resample) if self.task.resample else data
 
-    def new_policy(self) -> Any:
-        """A fresh, unfitted policy built from the task's policy spec."""
-        return self.task.policy.build()
+    def new_policy(self, spec: Any = None) -> Any:
+        """A fresh, unfitted policy built from ``spec`` (default: the task's policy spec)."""
+        return (spec if spec is not None else self.task.policy).build()
 
-    def fit_policy(self, data: Dataset) -> Any:
+    def fit_policy(self, data: Dataset, spec: Any = None) -> Any:
+        """A policy built from ``spec`` (default: the task's) and fitted to ``data``."""
         X, Y = self.design(self.training_set(data))
-        policy = self.new_policy()
+        policy = self.new_policy(spec)
         policy.fit(X, Y)
         return policy
 

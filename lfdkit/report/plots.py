@@ -126,7 +126,7 @@ def plot_path_xy(ctx: RunContext) -> str:
 
 
 def plot_heldout(ctx: RunContext) -> str | None:
-    folds = ctx.cache.get("folds")
+    folds = ctx.cache.get("folds", {}).get("main")
     if not folds or len(ctx.task.outputs) < 2:
         return None
     n = len(folds)

@@ -32,19 +32,55 @@ class VariableSpec(_Strict):
     )
 
 
-class EvaluateSpec(_Strict):
-    """How the learnt policy is measured."""
+AttrValue = str | int | float
 
-    protocol: Literal["leave_one_out", "train_test", "none"] = Field(
+
+class SplitSpec(_Strict):
+    """A train/test split by demonstration attributes (a demonstration is in a part when every
+    listed attribute has one of the listed values)."""
+
+    train: dict[str, list[AttrValue]] = Field(description="attribute -> accepted values for training")
+    test: dict[str, list[AttrValue]] = Field(description="attribute -> accepted values for testing")
+
+
+class VariantSpec(_Strict):
+    """Another policy evaluated with the same protocol, for side-by-side comparisons."""
+
+    policy: Component("policy") = Field(description="the policy of this variant")  # type: ignore[valid-type]
+
+
+class EvaluateSpec(_Strict):
+    """How the learnt policy is measured.
+
+    The protocol measures the task's policy (metrics ``rmse``, ``r2``, ...); each
+    variant is measured with the same protocol (``<variant>.<metric>``); each named
+    split fits the task's policy on its train part and tests on its test part
+    (``<split>.<metric>``).
+    """
+
+    protocol: str = Field(
         "leave_one_out",
         description="leave_one_out: refit without each demonstration in turn and test on it; "
-        "train_test: test on the demonstrations named in 'test' (or the given fraction); none: skip",
+        "train_test: test on the demonstrations named in 'test' (or a random 'test_fraction'); "
+        "none: skip; plugins and built-ins may add others (see below)",
     )
     metrics: list[str] = Field(
         ["rmse", "r2", "nlpd", "coverage95"], description="metric names (see docs/task-file.md)"
     )
     test: list[str] | None = Field(None, description="train_test: names of the test demonstrations")
     test_fraction: UnitFloat = Field(0.5, description="train_test without 'test': fraction held out at random")
+    stratify: list[str] | None = Field(
+        None, description="train_test with test_fraction: attributes to stratify the random split by"
+    )
+    variants: dict[str, VariantSpec] = Field(
+        default_factory=dict, description="named alternative policies measured with the same protocol"
+    )
+    splits: dict[str, SplitSpec] = Field(
+        default_factory=dict, description="named train/test splits by attribute values, e.g. interpolation"
+    )
+    options: dict[str, AttrValue | list[AttrValue]] = Field(
+        default_factory=dict, description="settings of protocols that need them (see the protocol's docs)"
+    )
 
 
 class ReportSpec(_Strict):
@@ -87,9 +123,13 @@ class TaskSpec(_Strict):
 
     def check(self) -> list[tuple[tuple[Any, ...], str]]:
         """Cross-field problems as (location, message) pairs."""
+        from lfdkit.evaluation import PROTOCOLS
         from lfdkit.metrics import METRICS
 
         problems: list[tuple[tuple[Any, ...], str]] = []
+        if self.evaluate.protocol != "none" and self.evaluate.protocol not in PROTOCOLS:
+            known = ", ".join(sorted([*PROTOCOLS, "none"]))
+            problems.append((("evaluate", "protocol"), f"unknown protocol {self.evaluate.protocol!r}; known: {known}"))
         for i, name in enumerate(self.evaluate.metrics):
             if name not in METRICS:
                 problems.append(

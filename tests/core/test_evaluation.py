@@ -1,0 +1,74 @@
+"""Evaluation protocols (lfdkit.evaluation): train/test, stratified splits, variants, named splits."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lfdkit
+from lfdkit.data.demonstration import Demonstration
+from lfdkit.data.formats import write_npz
+from lfdkit.errors import SpecError
+
+TASK = """\
+name: sizes
+demonstrations: {type: files, paths: ["demos/*.npz"]}
+inputs:
+  - {name: phase}
+  - {name: size, type: integer}
+outputs: [y]
+policy:
+  type: gp
+  kernel: {type: se, lengthscale: [0.2, 2.0], variance: 1.0}
+  noise: 0.001
+  optimize: false
+evaluate:
+  protocol: train_test
+  test_fraction: 0.5
+  stratify: [size]
+  metrics: [r2, rmse]
+  variants:
+    smooth: {policy: {type: gp, kernel: {type: se, lengthscale: [5.0, 50.0]}, noise: 1.0, optimize: false}}
+  splits:
+    interpolation: {train: {size: [1, 3]}, test: {size: [2]}}
+report: {plots: false}
+"""
+
+
+@pytest.fixture
+def sized_task(tmp_path: Path) -> Path:
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    rng = np.random.default_rng(1)
+    for size in (1, 2, 3):
+        for k in range(4):
+            t = np.linspace(0, 1, 40)
+            y = size * np.sin(2 * np.pi * t) + 0.01 * rng.standard_normal(40)
+            write_npz(Demonstration(name=f"s{size}_{k}", t=t, channels={"y": y}, attrs={"size": size}),
+                      folder / f"s{size}_{k}.npz")
+    path = tmp_path / "task.yaml"
+    path.write_text(TASK)
+    return path
+
+
+def test_train_test_variants_and_splits(sized_task: Path, tmp_path: Path) -> None:
+    report = lfdkit.run(sized_task, out=tmp_path / "out")
+    m = report["metrics"]
+    assert set(m) == {"r2", "rmse", "smooth.r2", "smooth.rmse", "interpolation.r2", "interpolation.rmse"}
+    # a well-specified smooth kernel beats an over-smoothing, over-noisy one
+    assert m["r2"] > 0.99 > m["smooth.r2"]
+    assert m["interpolation.r2"] > 0.9
+    split = report["details"]["split"]
+    assert len(split["test"]) == 6 and not set(split["test"]) & set(split["train"])
+    sizes = sorted(int(n[1]) for n in split["test"])
+    assert sizes == [1, 1, 2, 2, 3, 3]  # stratified: half of each size
+    assert json.loads((tmp_path / "out" / "report.json").read_text())["metrics"] == m
+
+
+def test_unknown_protocol_is_a_spec_error(sized_task: Path) -> None:
+    sized_task.write_text(TASK.replace("protocol: train_test", "protocol: k_fold"))
+    with pytest.raises(SpecError, match="evaluate.protocol: unknown protocol 'k_fold'"):
+        lfdkit.load_task(sized_task)
