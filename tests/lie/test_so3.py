@@ -1,0 +1,119 @@
+"""SO(3) helpers against scipy.spatial.transform.Rotation (an independent implementation)."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from lfdkit.lie import so3
+
+
+@pytest.fixture
+def rots():
+    rng = np.random.default_rng(0)
+    R = Rotation.random(200, random_state=rng)
+    # add edge cases: identity, tiny angles, angle pi about several axes, near pi
+    extra = Rotation.from_rotvec(np.array([
+        [0, 0, 0], [1e-9, 0, 0], [0, 2e-7, -1e-7], [np.pi, 0, 0], [0, np.pi, 0], [0, 0, np.pi],
+        [np.pi / np.sqrt(2), -np.pi / np.sqrt(2), 0], [0, 0, np.pi - 1e-9], [3.0, 0.5, -0.2],
+    ]))
+    return Rotation.concatenate([R, extra])
+
+
+def _same_rotation(r1, r2, atol=1e-9):
+    R1, R2 = so3.exp_map(r1), so3.exp_map(r2)
+    np.testing.assert_allclose(R1, R2, atol=atol)
+
+
+def test_exp_map_matches_scipy(rots):
+    np.testing.assert_allclose(so3.exp_map(rots.as_rotvec()), rots.as_matrix(), atol=1e-12)
+
+
+def test_log_map_matches_scipy(rots):
+    r = so3.log_map(rots.as_matrix())
+    assert np.all(np.linalg.norm(r, axis=-1) <= np.pi + 1e-12)
+    np.testing.assert_allclose(Rotation.from_rotvec(r).as_matrix(), rots.as_matrix(), atol=1e-10)
+    ref = rots.as_rotvec()
+    away = np.linalg.norm(ref, axis=-1) < np.pi - 1e-6  # at pi the sign of the axis is free
+    np.testing.assert_allclose(r[away], ref[away], atol=1e-9)
+
+
+def test_quaternion_conversions_match_scipy(rots):
+    q = rots.as_quat()  # (x, y, z, w)
+    r = so3.quat_to_axis_angle(q)
+    np.testing.assert_allclose(Rotation.from_rotvec(r).as_matrix(), rots.as_matrix(), atol=1e-10)
+    q2 = so3.axis_angle_to_quat(rots.as_rotvec())
+    np.testing.assert_allclose(np.abs(np.sum(q2 * q, -1)), 1.0, atol=1e-12)  # same up to sign
+    qm = so3.matrix_to_quat(rots.as_matrix())
+    assert np.all(qm[:, 3] >= 0)
+    np.testing.assert_allclose(np.abs(np.sum(qm * q, -1)), 1.0, atol=1e-12)
+    sf = so3.matrix_to_quat(rots.as_matrix(), scalar_first=True)
+    np.testing.assert_allclose(sf, np.roll(qm, 1, axis=-1))
+    np.testing.assert_allclose(so3.quat_to_matrix(q), rots.as_matrix(), atol=1e-10)
+    # unnormalised and negated quaternions give the same rotation
+    np.testing.assert_allclose(so3.quat_to_axis_angle(-3.0 * q), r, atol=1e-9)
+
+
+def test_unbatched_shapes():
+    R = Rotation.from_rotvec([0.3, -0.2, 0.1])
+    assert so3.exp_map(np.array([0.3, -0.2, 0.1])).shape == (3, 3)
+    np.testing.assert_allclose(so3.log_map(R.as_matrix()), [0.3, -0.2, 0.1], atol=1e-12)
+    np.testing.assert_allclose(so3.matrix_to_quat(R.as_matrix()), R.as_quat() * np.sign(R.as_quat()[3]), atol=1e-12)
+
+
+def test_hat_vee():
+    rng = np.random.default_rng(1)
+    r, p = rng.standard_normal((2, 10, 3))
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", so3.hat(r), p), np.cross(r, p), atol=1e-14)
+    np.testing.assert_allclose(so3.vee(so3.hat(r)), r)
+
+
+def test_geodesic_distance_is_relative_angle(rots):
+    rng = np.random.default_rng(2)
+    other = Rotation.random(len(rots), random_state=rng)
+    ref = (rots.inv() * other).magnitude()
+    d = so3.geodesic_distance(rots.as_rotvec(), other.as_rotvec())
+    np.testing.assert_allclose(d, ref, atol=1e-9)
+    assert np.all((d >= 0) & (d <= np.pi + 1e-12))
+    # representation independent: r and its 2 pi - theta equivalent give the same distance
+    r = rots.as_rotvec()
+    th = np.linalg.norm(r, axis=-1, keepdims=True)
+    alt = -r / np.where(th > 0, th, 1) * (2 * np.pi - th)
+    np.testing.assert_allclose(so3.geodesic_distance(alt, other.as_rotvec()), ref, atol=1e-9)
+    D = so3.pairwise_geodesic_distance(r[:20], other.as_rotvec()[:7])
+    ref2 = np.array([[(rots[i].inv() * other[j]).magnitude() for j in range(7)] for i in range(20)])
+    np.testing.assert_allclose(D, ref2, atol=1e-9)
+
+
+def test_quaternion_arc_distance_is_thesis_formula():
+    rng = np.random.default_rng(3)
+    r1, r2 = so3.random_rotations(50, rng), so3.random_rotations(50, rng)
+    t1, t2 = np.linalg.norm(r1, axis=-1), np.linalg.norm(r2, axis=-1)
+    u1, u2 = r1 / t1[:, None], r2 / t2[:, None]
+    c = np.cos(t1 / 2) * np.cos(t2 / 2) + np.sin(t1 / 2) * np.sin(t2 / 2) * np.sum(u1 * u2, -1)
+    np.testing.assert_allclose(so3.quaternion_arc_distance(r1, r2), 2 * np.arccos(c), atol=1e-7)
+    geo = so3.geodesic_distance(r1, r2)
+    arc = so3.quaternion_arc_distance(r1, r2)
+    np.testing.assert_allclose(np.minimum(arc, 2 * np.pi - arc), geo, atol=1e-9)
+    # the discontinuity at pi: pi - e about z and about -z are 2e apart, (6.30) says 2 pi - 2e
+    e = 1e-3
+    a, b = np.array([0, 0, np.pi - e]), np.array([0, 0, -(np.pi - e)])
+    assert so3.geodesic_distance(a, b) == pytest.approx(2 * e, abs=1e-9)
+    assert so3.quaternion_arc_distance(a, b) == pytest.approx(2 * np.pi - 2 * e, abs=1e-9)
+
+
+def test_canonical_axis_angle_set():
+    r = np.array([[0, 0, -np.pi], [0, -np.pi, 0], [-np.pi, 0, 0], [0, 0, 4.0], [0.1, 0.2, 0.3],
+                  [0, 0, 2 * np.pi + 0.1]])
+    c = so3.canonical_axis_angle(r)
+    np.testing.assert_allclose(c[:3], [[0, 0, np.pi], [0, np.pi, 0], [np.pi, 0, 0]], atol=1e-12)
+    np.testing.assert_allclose(c[3], [0, 0, 4.0 - 2 * np.pi], atol=1e-12)
+    np.testing.assert_allclose(c[4], r[4], atol=1e-12)
+    np.testing.assert_allclose(c[5], [0, 0, 0.1], atol=1e-12)
+    np.testing.assert_allclose(so3.exp_map(c), so3.exp_map(r), atol=1e-12)
+
+
+def test_random_rotations_are_uniform():
+    rng = np.random.default_rng(4)
+    th = np.linalg.norm(so3.random_rotations(20000, rng), axis=-1)
+    # Haar measure: density of the angle is (1 - cos t) / pi, mean = pi/2 + 2/pi
+    assert th.mean() == pytest.approx(np.pi / 2 + 2 / np.pi, abs=0.02)
