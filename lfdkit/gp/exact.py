@@ -174,7 +174,7 @@ class ExactGP:
             self.noise_var = None
         if self.noise is None and self.noise_var is None:
             raise ValueError("ExactGP without homoscedastic noise needs per-sample noise_var")
-        if self.replication == "off":
+        if self.replication == "off" or self.kernel.depends_on_index:
             self.replicates = None
         else:
             rep = replicates if replicates is not None else find_replicates(self.X.numpy())

@@ -24,7 +24,7 @@ import torch
 from lfdkit.gp.exact import ExactGP
 from lfdkit.gp.kernels.base import Kernel
 from lfdkit.gp.optimize import maximize
-from lfdkit.gp.params import Parameter
+from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
 from lfdkit.gp.replication import find_replicates
 
 
@@ -261,6 +261,10 @@ class GPPolicy:
             "restarts": self.restarts,
             "normalize_y": self.normalize_y,
             "replication": self.replication,
+            "noise_fixed": self.noise_fixed,
+            "noise_bounds": list(self.noise_bounds or DEFAULT_BOUNDS),
+            "maxiter": self.maxiter,
+            "seed": self.seed,
         }
 
     def save(self, directory: str | Path) -> Path:

@@ -112,6 +112,6 @@ def test_functional_lml_needs_no_homoscedastic_noise():
     nv = torch.full((Xr.shape[0],), 0.1, dtype=torch.float64)
     gp = ExactGP(SE(1.0), noise=None)
     gp.set_data(Xr, yr, noise_var=nv.numpy())
-    assert float(gp.log_marginal_likelihood().detach()) == pytest.approx(float(log_marginal_likelihood(SE(1.0), Xr, yr, nv)), rel=1e-10)
+    assert float(gp.log_marginal_likelihood().detach()) == pytest.approx(float(log_marginal_likelihood(SE(1.0), Xr, yr, nv).detach()), rel=1e-10)
     with pytest.raises(ValueError):
         ExactGP(SE(1.0), noise=None).set_data(Xr, yr)

@@ -22,7 +22,7 @@ def test_fixed_and_prior():
     assert not p.raw.requires_grad
     q = Parameter(2.0, prior=torch.distributions.LogNormal(0.0, 1.0))
     expected = torch.distributions.LogNormal(0.0, 1.0).log_prob(torch.tensor(2.0, dtype=torch.float64))
-    assert float(q.log_prior()) == pytest.approx(float(expected))
+    assert float(q.log_prior().detach()) == pytest.approx(float(expected))
     assert float(Parameter(2.0).log_prior()) == 0.0
 
 

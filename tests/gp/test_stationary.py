@@ -44,3 +44,22 @@ def test_active_dims_and_algebra():
 def test_matern_rejects_other_nu():
     with pytest.raises(ValueError):
         Matern(nu=2.0)
+
+
+def test_periodic_and_linear_match_sklearn_in_1d():
+    from lfdkit.gp.kernels import Linear, Periodic
+
+    A, B = X1[:, :1], X2[:, :1]
+    ref = skk.ConstantKernel(1.3) * skk.ExpSineSquared(0.7, 2.5)
+    np.testing.assert_allclose(Periodic(0.7, 2.5, 1.3)(A, B), ref(A, B), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(Linear(1.0, 0.4)(X1, X2), skk.DotProduct(np.sqrt(0.4))(X1, X2), rtol=1e-12)
+    np.testing.assert_allclose(Linear(1.0, 0.4).diag(X1), skk.DotProduct(np.sqrt(0.4)).diag(X1), rtol=1e-12)
+
+
+def test_white_and_constant():
+    from lfdkit.gp.kernels import Constant, White
+
+    np.testing.assert_allclose(White(0.3)(X1), 0.3 * np.eye(7))
+    np.testing.assert_allclose(White(0.3)(X1, X2), 0.0)
+    np.testing.assert_allclose(White(0.3).diag(X1), 0.3)
+    np.testing.assert_allclose(Constant(2.0)(X1, X2), 2.0)

@@ -36,6 +36,10 @@ Rules:
   :meth:`Kernel.spec_extra` (non-hyperparameter settings such as Matérn's ``nu``),
   ``active_dims``, and ``fixed`` / ``bounds`` when they differ from the defaults.
   Priors are not serialised.
+- Kernels over non-real inputs (poses, integers, categories encoded as numbers) override
+  :meth:`Kernel.example_inputs` so that contract tests draw valid inputs.
+- A kernel that depends on the sample index rather than the input value (like White) sets
+  ``index_dependent = True``; exact inference then does not use the replicated path.
 - :func:`lfdkit.testing.kernels.check_kernel` runs the contract every kernel must satisfy.
 
 Common constructor keywords (``**hp`` above): ``fixed`` (names of parameters never optimised),
@@ -80,6 +84,9 @@ class Kernel(ABC):
 
     #: Registered type name (``type:`` in the task file); subclasses set it.
     type_name: ClassVar[str] = ""
+    #: True when k depends on the sample index, not only on the inputs (White). Such a
+    #: kernel breaks the replication identity, so exact inference then uses the full path.
+    index_dependent: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -122,6 +129,23 @@ class Kernel(ABC):
     def children(self) -> list["Kernel"]:
         """Sub-kernels (for composite kernels); their parameters are found recursively."""
         return []
+
+    @property
+    def depends_on_index(self) -> bool:
+        """True if this kernel or any sub-kernel is index dependent (see ``index_dependent``)."""
+        return self.index_dependent or any(c.depends_on_index for c in self.children())
+
+    def input_dim_hint(self) -> int:
+        """A plausible number of input columns (for :meth:`example_inputs`)."""
+        dims = [max(self.active_dims) + 1] if self.active_dims else []
+        dims += [p.size for _, p in self.named_parameters() if p.size > 1]
+        dims += [c.input_dim_hint() for c in self.children()]
+        return max(dims + [2])
+
+    def example_inputs(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """Random valid inputs (n, d) for contract tests; override for non-real input types
+        (poses, integers, categories): the default draws standard normal reals."""
+        return rng.standard_normal((n, self.input_dim_hint()))
 
     def named_parameters(self, prefix: str = "") -> Iterator[tuple[str, Parameter]]:
         """Every hyperparameter, fixed ones included, as ``(dotted name, Parameter)``."""
@@ -173,7 +197,8 @@ class Kernel(ABC):
     def K(self, X1: ArrayLike, X2: ArrayLike | None = None) -> torch.Tensor:
         """Differentiable covariance tensor (n1, n2); ``X2=None`` means ``X2 = X1``."""
         A = self._select(as_tensor(X1))
-        B = A if X2 is None else self._select(as_tensor(X2))
+        # X2 is X1 keeps the identity visible to index-dependent kernels (White)
+        B = A if X2 is None or X2 is X1 else self._select(as_tensor(X2))
         return self.forward(A, B)
 
     def Kdiag(self, X: ArrayLike) -> torch.Tensor:

@@ -1,0 +1,380 @@
+"""Multi-output GP policy with the linear model of coregionalisation (thesis 6.1.1, (6.14)-(6.15)).
+
+pi(x) ~ GP(0, sum_q B_q k_q(x, x')) over the m outputs jointly, B_q = L_q L_q^T + diag(kappa_q)
+learnt together with the latent kernels' hyperparameters and one noise variance per output by
+maximising the log marginal likelihood (thesis 3.61) of the stacked outputs with the shared
+L-BFGS-B optimiser (:func:`lfdkit.gp.optimize.maximize`). Numerics in :mod:`lfdkit.gp.multioutput`.
+
+Units: with ``normalize_y`` (default) each output is standardised before fitting (as
+:class:`lfdkit.policies.gp.GPPolicy`), so B_q, kappa_q and ``noise`` refer to standardised
+outputs; predictions are in the original units. NaN in Y marks a missing output value.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+
+from lfdkit.gp.kernels.base import Kernel
+from lfdkit.gp.multioutput import LMCGP, LMCKernel, init_from_data
+from lfdkit.gp.optimize import maximize
+from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
+from lfdkit.policies.gp import Prediction
+
+
+@dataclass
+class LMCPrediction(Prediction):
+    """:class:`Prediction` plus the covariance between outputs (original units).
+
+    Attributes:
+        output_cov: (n*, m, m) covariance of y*(x) between the outputs at each input (its
+            diagonal is ``var``), only with ``output_cov=True``.
+        latent_output_cov: (n*, m, m) the same for the latent f*.
+        joint_latent_cov: (m n*, m n*) full latent covariance, output-major (rows of output 0
+            first), only with ``full_cov=True``.
+    """
+
+    output_cov: np.ndarray | None = None
+    latent_output_cov: np.ndarray | None = None
+    joint_latent_cov: np.ndarray | None = None
+
+
+def _as_2d(a: np.ndarray, name: str, allow_nan: bool = False) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[:, None]
+    if a.ndim != 2:
+        raise ValueError(f"{name} must have shape (N, k), got {a.shape}")
+    bad = np.isinf(a) if allow_nan else ~np.isfinite(a)
+    if bad.any():
+        raise ValueError(f"{name} has non-finite values" + (" (NaN marks a missing output)" if allow_nan else ""))
+    return a
+
+
+class LMCPolicy:
+    """Exact multi-output GP policy, linear model of coregionalisation.
+
+    Args:
+        kernels: the Q latent kernels k_q (built :class:`Kernel` objects); their values are the
+            starting point when ``optimize``. Fix their ``variance`` (B_q carries the scale).
+        rank: columns of each L_q (B_q = L_q L_q^T + diag(kappa_q)); at most m is useful.
+        noise: per-output noise variance (one float for all outputs, or one per output),
+            standardised units if ``normalize_y``.
+        coregionalization: optional Q mappings ``{"L": (m, rank) nested lists, "kappa": (m,)}``
+            of starting (or, with ``optimize=False``, final) values; ``None`` starts from the
+            empirical output covariance (:func:`lfdkit.gp.multioutput.init_from_data`).
+        optimize, restarts, normalize_y, replication, seed, maxiter, noise_bounds, noise_fixed:
+            as :class:`lfdkit.policies.gp.GPPolicy`.
+        kappa_bounds: bounds of the kappa_q entries.
+    """
+
+    type_name = "lmc"
+
+    def __init__(
+        self,
+        kernels: Sequence[Kernel],
+        rank: int = 1,
+        noise: float | Sequence[float] = 0.01,
+        coregionalization: Sequence[dict[str, Any]] | None = None,
+        optimize: bool = True,
+        restarts: int = 2,
+        normalize_y: bool = True,
+        replication: str = "auto",
+        seed: int = 0,
+        maxiter: int = 200,
+        noise_bounds: tuple[float, float] | None = None,
+        noise_fixed: bool = False,
+        kappa_bounds: tuple[float, float] = (1e-6, 1e5),
+    ):
+        if replication not in ("auto", "off"):
+            raise ValueError(f"replication must be 'auto' or 'off', got {replication!r}")
+        self.kernels = list(kernels)
+        if not self.kernels:
+            raise ValueError("LMCPolicy needs at least one latent kernel")
+        self.rank = int(rank)
+        self.noise = [float(v) for v in np.atleast_1d(np.asarray(noise, dtype=np.float64))]
+        self.coregionalization = None if coregionalization is None else [dict(c) for c in coregionalization]
+        if self.coregionalization is not None and len(self.coregionalization) != len(self.kernels):
+            raise ValueError(f"coregionalization has {len(self.coregionalization)} entries for {len(self.kernels)} kernels")
+        self.optimize = bool(optimize)
+        self.restarts = int(restarts)
+        self.normalize_y = bool(normalize_y)
+        self.replication = replication
+        self.seed = int(seed)
+        self.maxiter = int(maxiter)
+        self.noise_bounds = None if noise_bounds is None else (float(noise_bounds[0]), float(noise_bounds[1]))
+        self.noise_fixed = bool(noise_fixed)
+        self.kappa_bounds = (float(kappa_bounds[0]), float(kappa_bounds[1]))
+        self.gp: LMCGP | None = None
+        self.fit_info: dict[str, Any] = {}
+        self._X: np.ndarray | None = None
+        self._Y: np.ndarray | None = None
+        self._noise_var: np.ndarray | None = None
+        self._y_mean = np.zeros(0)
+        self._y_std = np.ones(0)
+
+    # ------------------------------------------------------------ properties
+    @property
+    def is_fitted(self) -> bool:
+        return self.gp is not None
+
+    @property
+    def input_dim(self) -> int:
+        return 0 if self._X is None else int(self._X.shape[1])
+
+    @property
+    def output_dim(self) -> int:
+        return 0 if self._Y is None else int(self._Y.shape[1])
+
+    @property
+    def lmc_kernel(self) -> LMCKernel:
+        if self.gp is None:
+            raise RuntimeError("LMCPolicy is not fitted")
+        return self.gp.lmc
+
+    def coregionalization_matrices(self) -> np.ndarray:
+        """The learnt B_q, (Q, m, m), in standardised units (if ``normalize_y``)."""
+        return self.lmc_kernel.B_numpy()
+
+    def output_covariance(self) -> np.ndarray:
+        """sum_q B_q k_q(x, x) scaled to original units, (m, m): the prior output covariance at
+        one input for stationary latent kernels (the correlation between the outputs it implies
+        is what the LMC learnt)."""
+        with torch.no_grad():
+            x = torch.zeros((1, self.input_dim), dtype=torch.float64)
+            C = self.lmc_kernel.cross_output_diag(x)[0].numpy()
+        return C * np.outer(self._y_std, self._y_std)
+
+    def output_correlation(self) -> np.ndarray:
+        """Correlation matrix (m, m) of :meth:`output_covariance`."""
+        C = self.output_covariance()
+        s = np.sqrt(np.diag(C))
+        return C / np.outer(s, s)
+
+    # ------------------------------------------------------------------ fit
+    def _setup(self, X: np.ndarray, Y: np.ndarray, noise_var: np.ndarray | None) -> None:
+        X = _as_2d(X, "X")
+        Y = _as_2d(Y, "Y", allow_nan=True)
+        if X.shape[0] != Y.shape[0]:
+            raise ValueError(f"X has {X.shape[0]} rows but Y has {Y.shape[0]}")
+        if noise_var is not None:
+            noise_var = _as_2d(noise_var, "noise_var")
+            noise_var = np.broadcast_to(noise_var, Y.shape).copy() if noise_var.shape[1] == 1 else noise_var
+            if noise_var.shape != Y.shape or np.any(noise_var < 0):
+                raise ValueError(f"noise_var must be >= 0 with the shape of Y {Y.shape}, got {noise_var.shape}")
+        m = Y.shape[1]
+        if len(self.noise) not in (1, m):
+            raise ValueError(f"noise has {len(self.noise)} values for {m} outputs")
+        self._X, self._Y, self._noise_var = X, Y, noise_var
+        if self.normalize_y:
+            with np.errstate(all="ignore"):
+                mu, std = np.nanmean(Y, axis=0), np.nanstd(Y, axis=0)
+            self._y_mean = np.where(np.isfinite(mu), mu, 0.0)
+            self._y_std = np.where(~np.isfinite(std) | (std < 10 * np.finfo(np.float64).eps), 1.0, std)
+        else:
+            self._y_mean, self._y_std = np.zeros(m), np.ones(m)
+
+    def _standardised(self) -> tuple[np.ndarray, np.ndarray | None]:
+        assert self._Y is not None
+        Ys = (self._Y - self._y_mean) / self._y_std
+        nv = None if self._noise_var is None else self._noise_var / self._y_std**2
+        return Ys, nv
+
+    def _make_gp(self, kernels: list[Kernel], L: list[np.ndarray] | None, kappa: list[np.ndarray] | None) -> LMCGP:
+        m = self.output_dim
+        lmc = LMCKernel(kernels, m, rank=self.rank, L=L, kappa=kappa, kappa_bounds=self.kappa_bounds)
+        noise = Parameter(
+            np.broadcast_to(np.asarray(self.noise, dtype=np.float64), (m,)).copy(),
+            bounds=self.noise_bounds,
+            fixed=self.noise_fixed,
+        )
+        gp = LMCGP(lmc, noise, replication=self.replication)
+        Ys, nv = self._standardised()
+        assert self._X is not None
+        gp.set_outputs(self._X, Ys, noise_var=nv)
+        return gp
+
+    def _coreg_arrays(self) -> tuple[list[np.ndarray], list[np.ndarray]] | tuple[None, None]:
+        if self.coregionalization is None:
+            return None, None
+        L = [np.asarray(c["L"], dtype=np.float64).reshape(self.output_dim, self.rank) for c in self.coregionalization]
+        kappa = [np.asarray(c["kappa"], dtype=np.float64).reshape(self.output_dim) for c in self.coregionalization]
+        return L, kappa
+
+    def fit(self, X: np.ndarray, Y: np.ndarray, noise_var: np.ndarray | None = None) -> "LMCPolicy":
+        """Fit on X (N, d), Y (N, m) (NaN = missing value); optional per-sample noise
+        variances (N, m) or (N, 1) in original units, added to the per-output noise."""
+        t0 = time.perf_counter()
+        self._setup(X, Y, noise_var)
+        rng = np.random.default_rng(self.seed)
+        L, kappa = self._coreg_arrays()
+        if L is None:
+            Ys, _ = self._standardised()
+            L, kappa = init_from_data(Ys, self.rank, len(self.kernels), rng, self.kappa_bounds)
+        gp = self._make_gp([k.copy() for k in self.kernels], L, kappa)
+        info: dict[str, Any] = {}
+        if self.optimize:
+            res = maximize(gp.objective, gp.parameters(), restarts=self.restarts, seed=rng, maxiter=self.maxiter)
+            info.update(res.to_dict())
+        else:
+            with torch.no_grad():
+                info["lml"] = float(gp.log_marginal_likelihood())
+        gp.fit_posterior()
+        self.gp = gp
+        B = gp.lmc.B_numpy()
+        assert self._X is not None and gp.X is not None and gp.noise is not None
+        self.fit_info = {
+            "N": int(self._X.shape[0]),
+            "rows": int(gp.X.shape[0]),
+            "n_unique": int(gp.replicates.n) if gp.replicates is not None else int(gp.X.shape[0]),
+            "replicated": gp.replicates is not None,
+            "optimized": self.optimize,
+            **info,
+            "kernels": [k.to_spec() for k in gp.lmc.kernels],
+            "B": B.tolist(),
+            "output_correlation": self.output_correlation().tolist(),
+            "noise": gp.noise.tolist(),
+            "fit_time_s": time.perf_counter() - t0,
+        }
+        return self
+
+    def log_marginal_likelihood(self) -> float:
+        """log p(y | X) of the stacked (standardised) outputs at the current hyperparameters."""
+        if self.gp is None:
+            raise RuntimeError("LMCPolicy is not fitted")
+        with torch.no_grad():
+            return float(self.gp.log_marginal_likelihood())
+
+    # -------------------------------------------------------------- predict
+    def predict(
+        self, Xs: np.ndarray, full_cov: bool = False, noise_var: np.ndarray | None = None, output_cov: bool = False
+    ) -> LMCPrediction:
+        """Predictive distribution of all outputs at Xs (n*, d), original units.
+
+        Args:
+            full_cov: also ``cov``/``latent_cov`` (m, n*, n*) per output and ``joint_latent_cov``.
+            noise_var: optional extra noise variances at Xs, (n*, m) or (n*, 1), original units.
+            output_cov: also the (n*, m, m) covariance between outputs at each input.
+        """
+        if self.gp is None:
+            raise RuntimeError("LMCPolicy.predict before fit")
+        Xs = _as_2d(Xs, "Xs")
+        if Xs.shape[1] != self.input_dim:
+            raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
+        ns, m = Xs.shape[0], self.output_dim
+        extra = np.zeros((ns, m))
+        if noise_var is not None:
+            extra = np.broadcast_to(_as_2d(noise_var, "noise_var"), (ns, m)).astype(np.float64)
+        out = self.gp.predict_outputs(Xs, full_cov=full_cov, output_cov=output_cov)
+        s, mu = self._y_std, self._y_mean
+        assert self.gp.noise is not None
+        mean = out["mean"] * s + mu
+        lvar = out["var"] * s**2
+        nvar = self.gp.noise.numpy()[None, :] * s**2 + extra
+        pred = LMCPrediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar)
+        if output_cov:
+            lc = out["output_cov"] * np.outer(s, s)[None]
+            oc = lc.copy()
+            idx = np.arange(m)
+            oc[:, idx, idx] += nvar
+            pred.latent_output_cov, pred.output_cov = lc, oc
+        if full_cov:
+            sv = np.repeat(s, ns)
+            J = out["joint_cov"] * np.outer(sv, sv)
+            pred.joint_latent_cov = J
+            lcov = np.stack([J[j * ns:(j + 1) * ns, j * ns:(j + 1) * ns] for j in range(m)])
+            cov = lcov.copy()
+            i = np.arange(ns)
+            cov[:, i, i] += nvar.T
+            pred.latent_cov, pred.cov = lcov, cov
+        return pred
+
+    def __call__(self, Xs: np.ndarray) -> np.ndarray:
+        """The predictive mean (n*, m)."""
+        return self.predict(Xs).mean
+
+    # ----------------------------------------------------------- save/load
+    def to_spec(self) -> dict[str, Any]:
+        """The task-file mapping; after fit, with the learnt kernels, L_q, kappa_q and noise."""
+        spec: dict[str, Any] = {"type": self.type_name}
+        if self.gp is not None:
+            assert self.gp.noise is not None
+            spec.update(self.gp.lmc.to_spec())
+            spec["noise"] = self.gp.noise.tolist()
+        else:
+            spec.update({"kernels": [k.to_spec() for k in self.kernels], "rank": self.rank,
+                         "coregionalization": self.coregionalization,
+                         "noise": self.noise[0] if len(self.noise) == 1 else list(self.noise)})
+        spec.update({
+            "optimize": self.optimize,
+            "restarts": self.restarts,
+            "normalize_y": self.normalize_y,
+            "replication": self.replication,
+            "noise_fixed": self.noise_fixed,
+            "noise_bounds": list(self.noise_bounds or DEFAULT_BOUNDS),
+            "kappa_bounds": list(self.kappa_bounds),
+            "maxiter": self.maxiter,
+            "seed": self.seed,
+        })
+        return spec
+
+    def save(self, directory: str | Path) -> Path:
+        """Write ``policy.json`` and ``arrays.npz`` (no pickle) into ``directory``."""
+        from lfdkit.persist import write_policy
+
+        if self.gp is None or self._X is None or self._Y is None:
+            raise RuntimeError("LMCPolicy.save before fit")
+        assert self.gp.noise is not None
+        arrays: dict[str, np.ndarray] = {"X": self._X, "Y": self._Y, "y_mean": self._y_mean, "y_std": self._y_std}
+        if self._noise_var is not None:
+            arrays["noise_var"] = self._noise_var
+        # exact raw values (latent kernels, L_q, kappa_q), so that a reload predicts bit for bit the same
+        params = [p for _, p in self.gp.lmc.named_parameters()]
+        arrays["raw_kernel"] = np.concatenate([p.get_raw() for p in params] or [np.zeros(0)])
+        arrays["raw_noise"] = self.gp.noise.get_raw()
+        meta = {
+            "policy": self.to_spec(),
+            "shapes": {"N": int(self._X.shape[0]), "input_dim": self.input_dim, "output_dim": self.output_dim},
+            "has_noise_var": self._noise_var is not None,
+            "fit_info": json.loads(json.dumps(self.fit_info, default=float)),
+        }
+        return write_policy(directory, meta, arrays)
+
+    def load_state(self, meta: dict[str, Any], arrays: dict[str, np.ndarray], build_kernel: Any) -> None:
+        """Restore a fitted state written by :meth:`save` (called by :func:`lfdkit.persist.load_policy`).
+
+        The kernels were already built from the saved spec (``meta["policy"]``); the exact raw
+        values come from the arrays."""
+        self._X = np.asarray(arrays["X"], dtype=np.float64)
+        self._Y = np.asarray(arrays["Y"], dtype=np.float64)
+        self._noise_var = np.asarray(arrays["noise_var"], dtype=np.float64) if "noise_var" in arrays else None
+        self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
+        self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)
+        L, kappa = self._coreg_arrays()
+        gp = self._make_gp([k.copy() for k in self.kernels], L, kappa)
+        raw = np.asarray(arrays["raw_kernel"], dtype=np.float64)
+        i = 0
+        for _, p in gp.lmc.named_parameters():
+            p.set_raw(raw[i:i + p.size])
+            i += p.size
+        assert gp.noise is not None
+        gp.noise.set_raw(np.asarray(arrays["raw_noise"], dtype=np.float64))
+        gp.fit_posterior()
+        self.gp = gp
+        self.fit_info = dict(meta.get("fit_info", {}))
+
+    @classmethod
+    def load(cls, directory: str | Path) -> "LMCPolicy":
+        """Load a policy saved by :meth:`save` (through ``lfdkit.build``)."""
+        from lfdkit.persist import load_policy
+
+        policy = load_policy(directory)
+        if not isinstance(policy, cls):
+            raise TypeError(f"{directory} holds a {type(policy).__name__}, not a {cls.__name__}")
+        return policy
