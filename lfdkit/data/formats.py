@@ -314,6 +314,35 @@ def write(demo: Demonstration, path: str | os.PathLike[str], format: Format = "a
     return write_npz(demo, path) if _format_of(path, format) == "npz" else write_csv(demo, path)
 
 
+def safe_filename(name: str) -> str:
+    """``name`` with every character other than letters, digits, ``.``, ``-``, ``_`` as ``_``."""
+    out = "".join(c if c.isalnum() or c in "._-" else "_" for c in name).strip(".")
+    return out or "demo"
+
+
+def write_many(demos: Iterable[Demonstration], folder: str | os.PathLike[str],
+               format: Literal["npz", "csv"] = "npz", overwrite: bool = False) -> list[Path]:  # noqa: A002
+    """Write each demonstration to ``folder/<safe name>.<format>`` (the folder is created).
+
+    The demonstration name is stored inside the file, so reading gives back the same names.
+    Refuses to replace an existing file unless ``overwrite``.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    used: set[str] = set()
+    for d in demos:
+        stem = safe_filename(d.name)
+        if stem in used:
+            raise DataError(f"write_many: names {d.name!r} and another map to the file {stem!r}")
+        used.add(stem)
+        path = folder / f"{stem}.{format}"
+        if path.exists() and not overwrite:
+            raise DataError(f"{path}: exists; not overwritten (pass overwrite=True)")
+        paths.append(write(d, path, format))
+    return paths
+
+
 def expand(patterns: Sequence[str], base_dir: str | os.PathLike[str] | None = None) -> list[Path]:
     """Files matching glob ``patterns`` (relative ones taken from ``base_dir``), sorted per pattern.
 
@@ -352,4 +381,4 @@ def read_many(patterns: Iterable[str], base_dir: str | os.PathLike[str] | None =
 
 
 __all__ = ["FORMAT_VERSION", "Format", "expand", "read", "read_csv", "read_many", "read_npz",
-           "write", "write_csv", "write_npz"]
+           "safe_filename", "write", "write_csv", "write_many", "write_npz"]

@@ -134,3 +134,15 @@ def test_expand_and_read_many(tmp_path, demo):
     write(demo.replace(name="d0"), sub / "e.npz")
     with pytest.raises(DataError, match="e.npz: demonstration name 'd0'"):
         read_many(["demos/*.npz"], base_dir=tmp_path)
+
+
+def test_write_many_round_trip_and_no_overwrite(tmp_path, demo):
+    from lfdkit.data.formats import write_many
+
+    demos = [demo.replace(name="GShape/0"), demo.replace(name="GShape-1")]
+    paths = write_many(demos, tmp_path / "out", "csv")
+    assert [p.name for p in paths] == ["GShape_0.csv", "GShape-1.csv"]
+    assert [d.name for d in read_many(["out/*.csv"], base_dir=tmp_path)] == ["GShape-1", "GShape/0"]
+    with pytest.raises(DataError, match="exists; not overwritten"):
+        write_many(demos, tmp_path / "out", "csv")
+    write_many(demos, tmp_path / "out", "csv", overwrite=True)
