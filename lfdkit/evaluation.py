@@ -44,6 +44,7 @@ def _summarise(ctx: RunContext, folds: list[tuple[str, dict[str, Any]]], prefix:
 
 
 def _leave_one_out(ctx: RunContext, spec: Any, prefix: str) -> None:
+    """Refit without each demonstration in turn and score on all samples of the held-out one."""
     data = ctx.dataset
     if len(data) < 2:
         raise DataError("evaluate: leave_one_out needs at least 2 demonstrations")
@@ -79,6 +80,8 @@ def _stratified_split(ctx: RunContext) -> tuple[Dataset, Dataset]:
 
 
 def _train_test(ctx: RunContext, spec: Any, prefix: str) -> None:
+    """Fit on the training part and score on the test part (``test`` names, or a seeded random
+    ``test_fraction`` stratified by ``stratify``)."""
     train, test = _stratified_split(ctx)
     policy = ctx.fit_policy(train, spec)
     _summarise(ctx, [("test", _score(ctx, policy, test))], prefix)

@@ -9,6 +9,8 @@ reference cannot drift from the models.
 from __future__ import annotations
 
 import json
+import types
+import typing
 from typing import Any
 
 from pydantic import BaseModel
@@ -29,26 +31,55 @@ lists the installed types, `lfdkit schema` prints the JSON Schema.
 """
 
 
+def _constraints(meta: Any) -> str:
+    out = []
+    for attr, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+        value = getattr(meta, attr, None)
+        if value is not None:
+            out.append(f"{sym} {value}")
+    for sub in getattr(meta, "metadata", []) or []:
+        c = _constraints(sub)
+        if c:
+            out.append(c)
+    return ", ".join(out)
+
+
+def type_text(ann: Any) -> str:
+    """A short human description of a field annotation."""
+    origin = typing.get_origin(ann)
+    args = typing.get_args(ann)
+    if origin is typing.Annotated:
+        base, *meta = args
+        for m in meta:
+            if type(m).__name__ == "_ComponentMarker":
+                return f"{m.kind} component"
+        constraints = ", ".join(c for c in (_constraints(m) for m in meta) if c)
+        text = type_text(base)
+        return f"{text} ({constraints})" if constraints else text
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(type_text(a) for a in args)
+    if origin is typing.Literal:
+        return "one of " + ", ".join(f"`{a}`" for a in args)
+    if origin is list:
+        return f"list of {type_text(args[0])}" if args else "list"
+    if origin is dict:
+        return f"mapping {type_text(args[0])} -> {type_text(args[1])}" if args else "mapping"
+    if ann is type(None):
+        return "null"
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return "mapping (below)"
+    if ann is typing.Any:
+        return "any"
+    return getattr(ann, "__name__", str(ann))
+
+
 def _annotation(info: FieldInfo) -> str:
-    ann = info.annotation
-    text = getattr(ann, "__name__", None) if isinstance(ann, type) else None
-    text = text or str(ann).replace("typing.", "")
-    for meta in info.metadata:
-        if type(meta).__name__ == "_ComponentMarker":
-            return f"{meta.kind} component"
-    for meta in info.metadata:
-        for attr, sym in (("gt", "> "), ("ge", ">= "), ("lt", "< "), ("le", "<= ")):
-            if getattr(meta, attr, None) is not None:
-                text += f" ({sym}{getattr(meta, attr)})"
-    if "_ComponentMarker" in text:
-        kinds = [k for k in ("kernel", "policy", "interface", "aligner", "adaptation", "backend", "uncertainty")
-                 if f"Component({k!r})" in text]
-        text = " or ".join(f"{k} component" for k in kinds) or text
-        if "list[" in str(ann):
-            text = f"list of {text}"
-        if "None" in str(ann):
-            text += " or null"
-    return text.replace("NoneType", "null")
+    text = type_text(info.annotation)
+    constraints = ", ".join(c for c in (_constraints(m) for m in info.metadata) if c)
+    for m in info.metadata:
+        if type(m).__name__ == "_ComponentMarker":
+            return f"{m.kind} component"
+    return f"{text} ({constraints})" if constraints else text
 
 
 def _default(info: FieldInfo) -> str:
@@ -61,7 +92,7 @@ def _default(info: FieldInfo) -> str:
     if value is PydanticUndefined:
         return "**required**"
     if isinstance(value, BaseModel):
-        return "see below" if value.model_fields else "{}"
+        return "see below" if type(value).model_fields else "{}"
     if isinstance(value, list) and value and isinstance(value[0], BaseModel):
         value = [v.model_dump(mode="json", exclude_defaults=True) for v in value]
     return f"`{json.dumps(value)}`"
@@ -84,14 +115,20 @@ def _doc(cls: type) -> str:
 def generate() -> str:
     from lfdkit.hookspecs import KINDS
     from lfdkit.registry import get_registry
-    from lfdkit.spec.task import EvaluateSpec, ReportSpec, TaskSpec, VariableSpec
+    from lfdkit.evaluation import PROTOCOLS
+    from lfdkit.spec.task import EvaluateSpec, ReportSpec, SplitSpec, TaskSpec, VariableSpec, VariantSpec
 
     reg = get_registry()
     plugins = sorted({e.package for e in reg.all() if e.package != "lfdkit"})
     out = [HEADER.format(plugins=", plugins: " + ", ".join(plugins) if plugins else "")]
     out.append("## Top level\n\n" + _doc(TaskSpec) + "\n\n" + model_table(TaskSpec, skip=()))
-    for title, model in (("inputs[]", VariableSpec), ("evaluate", EvaluateSpec), ("report", ReportSpec)):
+    sections = (("inputs[]", VariableSpec), ("evaluate", EvaluateSpec), ("evaluate.variants.NAME", VariantSpec),
+                ("evaluate.splits.NAME", SplitSpec), ("report", ReportSpec))
+    for title, model in sections:
         out.append(f"\n### `{title}`\n\n{_doc(model)}\n\n" + model_table(model, skip=()))
+    out.append("\nEvaluation protocols for `evaluate.protocol`:\n\n")
+    for name in sorted(PROTOCOLS):
+        out.append(f"- `{name}`: {_doc(PROTOCOLS[name])}\n")
     from lfdkit.metrics import METRICS
 
     out.append("\nMetrics for `evaluate.metrics`: " + ", ".join(f"`{m}`" for m in sorted(METRICS)) + ".\n")
