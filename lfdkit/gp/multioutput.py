@@ -71,7 +71,7 @@ class RealParameter(Parameter):
         return self.raw
 
     def set_value(self, value: float | Sequence[float] | np.ndarray) -> None:
-        v = np.broadcast_to(np.asarray(value, dtype=np.float64), tuple(self.raw.shape))
+        v = np.array(np.broadcast_to(np.asarray(value, dtype=np.float64), tuple(self.raw.shape)))
         with torch.no_grad():
             self.raw.copy_(torch.as_tensor(v, dtype=DTYPE))
 
