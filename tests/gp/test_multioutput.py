@@ -44,7 +44,7 @@ def test_identity_coregionalisation_equals_independent_gps():
         p = ref.predict(Xs)
         np.testing.assert_allclose(out["mean"][:, j], p.mean, atol=1e-12)
         np.testing.assert_allclose(out["var"][:, j], p.var, atol=1e-12)
-    assert float(gp.log_marginal_likelihood()) == pytest.approx(lml, rel=1e-12)
+    assert float(gp.log_marginal_likelihood().detach()) == pytest.approx(lml, rel=1e-12)
     off = out["output_cov"][:, ~np.eye(3, dtype=bool)]
     np.testing.assert_allclose(off, 0.0, atol=1e-12)
 
@@ -72,7 +72,7 @@ def test_lml_and_posterior_match_dense_numpy_reference_with_missing_values():
     keep = np.isfinite(Ym.T.reshape(-1))
     y = Ym.T.reshape(-1)[keep]
     K = dense_lmc_covariance(k.kernels, B, X)[np.ix_(keep, keep)] + np.diag(np.repeat(noise, 15)[keep])
-    assert float(gp.log_marginal_likelihood()) == pytest.approx(_dense_lml(K, y), rel=1e-11)
+    assert float(gp.log_marginal_likelihood().detach()) == pytest.approx(_dense_lml(K, y), rel=1e-11)
     Ks = dense_lmc_covariance(k.kernels, B, X, Xs)[keep]  # (M, 3 n*)
     Kss = dense_lmc_covariance(k.kernels, B, Xs)
     mean = Ks.T @ np.linalg.solve(K, y)
@@ -102,7 +102,7 @@ def test_gradient_matches_finite_differences():
             p.set_raw(t[i:i + p.size])
             i += p.size
         with torch.no_grad():
-            return float(gp.log_marginal_likelihood())
+            return float(gp.log_marginal_likelihood().detach())
 
     h = 1e-6
     fd = np.array([(f(theta + h * e) - f(theta - h * e)) / (2 * h) for e in np.eye(theta.size)])
@@ -119,7 +119,7 @@ def test_replicated_inputs_give_identical_likelihood_and_prediction():
         gp = LMCGP(_lmc(), np.array([0.02, 0.1, 0.05]), replication=rep)
         gp.set_outputs(Xr, Yr)
         assert (gp.replicates is not None) == (rep == "auto")
-        res[rep] = (float(gp.log_marginal_likelihood()), gp.predict_outputs(Xs, output_cov=True))
+        res[rep] = (float(gp.log_marginal_likelihood().detach()), gp.predict_outputs(Xs, output_cov=True))
     assert res["auto"][0] == pytest.approx(res["off"][0], rel=1e-10)
     for key in ("mean", "var", "output_cov"):
         np.testing.assert_allclose(res["auto"][1][key], res["off"][1][key], rtol=1e-8, atol=1e-10)
