@@ -21,7 +21,8 @@ points, ``m`` outputs; a 1-D ``(n,)`` array is read as ``(n, 1)``), in the units
 
 :data:`METRICS` maps these names to the functions (the ``evaluate.metrics`` list of a task);
 :data:`PER_OUTPUT` gives the ``(m,)`` versions, and :func:`mspe_pointwise` the ``(n,)`` MSPE
-along a trajectory.
+along a trajectory. For a Student-t predictive (variance ``var``, degrees of freedom ``dof``)
+:func:`nlpd_student_t` and :func:`coverage95_student_t` take ``dof`` as a fourth argument.
 """
 
 from __future__ import annotations
@@ -166,6 +167,52 @@ def mspe(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray) -> float:
     return float(np.mean(mspe_pointwise(y_true, mean, var)))
 
 
+def _student_scale2(var: np.ndarray, dof: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Squared scale ``var (nu - 2) / nu`` and ``nu`` broadcast to ``var``'s shape."""
+    nu = np.broadcast_to(np.asarray(dof, dtype=np.float64), var.shape)
+    if np.any(~(nu > 2)) or not np.all(np.isfinite(nu)):
+        raise NumericalError("Student-t metrics need finite degrees of freedom > 2")
+    return var * (nu - 2.0) / nu, nu
+
+
+def nlpd_student_t_pointwise(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray,
+                             dof: np.ndarray | float) -> np.ndarray:
+    """``(n, m)`` NLPD (nats) of a Student-t predictive with variance ``var`` and ``dof > 2``.
+
+    The scale is ``sqrt(var (dof - 2) / dof)``, so ``var`` is the predictive variance, as for the
+    Gaussian metrics; ``dof`` is a number or an array broadcastable to ``(n, m)``. Tends to
+    :func:`nlpd_pointwise` as ``dof -> inf``.
+    """
+    from scipy.special import gammaln
+
+    y, mu, v = _prepare(y_true, mean, var, need_var=True)
+    assert v is not None
+    if np.any(v <= 0):
+        raise NumericalError("nlpd: the predictive variance must be > 0 everywhere")
+    s2, nu = _student_scale2(v, dof)
+    z2 = (y - mu) ** 2 / s2
+    return (gammaln(nu / 2) - gammaln((nu + 1) / 2) + 0.5 * np.log(nu * math.pi * s2)
+            + (nu + 1) / 2 * np.log1p(z2 / nu))
+
+
+def nlpd_student_t(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray,
+                   dof: np.ndarray | float) -> float:
+    """Mean of :func:`nlpd_student_t_pointwise` over points and outputs (nats)."""
+    return float(nlpd_student_t_pointwise(y_true, mean, var, dof).mean())
+
+
+def coverage95_student_t(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray,
+                         dof: np.ndarray | float) -> float:
+    """Fraction of coordinates inside the central 95% interval of the Student-t predictive."""
+    from scipy.stats import t as student_t
+
+    y, mu, v = _prepare(y_true, mean, var, need_var=True)
+    assert v is not None
+    s2, nu = _student_scale2(v, dof)
+    q = student_t.ppf(0.975, nu)
+    return float(np.mean(np.abs(y - mu) <= q * np.sqrt(s2)))
+
+
 #: Metric name -> ``f(y_true (n, m), mean (n, m), var (n, m)) -> float``.
 METRICS: dict[str, Metric] = {
     "rmse": rmse,
@@ -201,4 +248,5 @@ def evaluate(names: Iterable[str], y_true: np.ndarray, mean: np.ndarray,
 __all__ = ["METRICS", "PER_OUTPUT", "Metric", "Z95", "coverage", "coverage95",
            "coverage95_per_output", "coverage_per_output", "evaluate", "mse", "mspe",
            "mspe_per_output", "mspe_pointwise", "nlpd", "nlpd_per_output", "nlpd_pointwise",
+           "coverage95_student_t", "nlpd_student_t", "nlpd_student_t_pointwise",
            "r2", "r2_per_output", "rmse", "rmse_per_output"]

@@ -101,3 +101,16 @@ def test_bad_inputs(data):
         M.rmse(y, bad, var)
     with pytest.raises(NumericalError, match="negative"):
         M.coverage95(y, mu, -var)
+
+
+def test_student_t_metrics_match_scipy(data):
+    y, mu, var = data
+    dof = np.linspace(3, 30, y.shape[0])[:, None]
+    scale = np.sqrt(var * (dof - 2) / dof)
+    ref = -stats.t.logpdf(y, df=dof, loc=mu, scale=scale)
+    np.testing.assert_allclose(M.nlpd_student_t_pointwise(y, mu, var, dof), ref, rtol=1e-10)
+    assert M.nlpd_student_t(y, mu, var, 1e7) == pytest.approx(M.nlpd(y, mu, var), rel=1e-5)
+    lo, hi = stats.t.interval(0.95, dof, loc=mu, scale=scale)
+    assert M.coverage95_student_t(y, mu, var, dof) == pytest.approx(np.mean((y >= lo) & (y <= hi)))
+    with pytest.raises(NumericalError, match="> 2"):
+        M.nlpd_student_t(y, mu, var, 2.0)
