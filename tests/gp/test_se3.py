@@ -1,0 +1,165 @@
+"""SE(3) kernels (6.29)-(6.33): closed forms against scipy Rotation, positive definiteness."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import lfdkit
+from lfdkit.gp.kernels.se3 import (PD_LENGTHSCALE_LIMIT, NotPositiveDefiniteWarning, SE3Dot, SE3Stationary,
+                                   pd_hints, so3_spectrum)
+from lfdkit.lie.so3 import random_rotations
+
+
+def _poses(n, seed):
+    rng = np.random.default_rng(seed)
+    R = Rotation.random(n, random_state=rng)
+    v = rng.standard_normal((n, 3))
+    return R, v, np.concatenate([R.as_rotvec(), v], 1)
+
+
+def test_se_form_is_6_33():
+    R1, v1, s1 = _poses(15, 0)
+    R2, v2, s2 = _poses(11, 1)
+    k = SE3Stationary(lengthscale=0.25, variance=1.7, rho=(0.3, 0.7))
+    dg = np.array([[(a.inv() * b).magnitude() for b in R2] for a in R1])
+    dv2 = ((v1[:, None] - v2[None]) ** 2).sum(-1)
+    ref = 1.7 * np.exp(-0.3 * dg**2 / (2 * 0.25**2)) * np.exp(-0.7 * dv2 / (2 * 0.25**2))
+    np.testing.assert_allclose(k(s1, s2), ref, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("nu", [0.5, 1.5, 2.5])
+def test_matern_form_on_pose_distance(nu):
+    from lfdkit.gp.kernels.stationary import Matern
+    from lfdkit.lie.se3 import pose_distance
+
+    _, _, s1 = _poses(9, 2)
+    _, _, s2 = _poses(7, 3)
+    k = SE3Stationary(form="matern", nu=nu, lengthscale=0.2, variance=0.8)
+    d = pose_distance(s1[:, None], s2[None], (0.5, 0.5))
+    # the Matérn profile of sklearn-convention Matern on a 1-D input at distance d
+    ref = Matern(nu, 0.2, 0.8)(d.reshape(-1, 1), np.zeros((1, 1))).reshape(d.shape)
+    np.testing.assert_allclose(k(s1, s2), ref, rtol=1e-9, atol=1e-12)
+
+
+def test_rotation_only_and_quaternion_metric():
+    R1, _, s1 = _poses(10, 4)
+    k = SE3Stationary(lengthscale=0.3, rho=(1.0, 0.0))
+    dg = np.array([[(a.inv() * b).magnitude() for b in R1] for a in R1])
+    np.testing.assert_allclose(k(s1[:, :3]), np.exp(-dg**2 / (2 * 0.09)), atol=1e-12)
+    # the representative does not matter for so3; r and -(2 pi - |r|) r/|r| are the same rotation
+    r = s1[:, :3]
+    th = np.linalg.norm(r, axis=1, keepdims=True)
+    alt = -r / th * (2 * np.pi - th)
+    np.testing.assert_allclose(k(alt, r), k(r), atol=1e-10)
+    kq = SE3Stationary(lengthscale=0.3, metric="quaternion", rho=(1.0, 0.0))
+    from lfdkit.lie.so3 import quaternion_arc_distance
+
+    dq = quaternion_arc_distance(r[:, None], r[None])
+    np.testing.assert_allclose(kq(r), np.exp(-dq**2 / (2 * 0.09)), atol=1e-12)
+
+
+def test_dot_form_6_29():
+    from lfdkit.lie.se3 import canonical_pose
+
+    _, _, s1 = _poses(8, 5)
+    s1[0, :3] = [0, 0, -np.pi]
+    k = SE3Dot(variance=2.0, bias=0.5, rho=(0.25, 0.75))
+    c = canonical_pose(s1)
+    ref = 0.5 + 2.0 * (0.25 * c[:, :3] @ c[:, :3].T + 0.75 * c[:, 3:] @ c[:, 3:].T)
+    np.testing.assert_allclose(k(s1), ref, atol=1e-12)
+    np.testing.assert_allclose(k.diag(s1), np.diag(ref), atol=1e-12)
+
+
+@pytest.mark.parametrize("key", sorted(PD_LENGTHSCALE_LIMIT, key=str))
+def test_pd_limit_table_matches_spectrum(key):
+    metric, prof = key
+    form, nu = ("se", 2.5) if prof == "se" else ("matern", prof)
+    limit = PD_LENGTHSCALE_LIMIT[key]
+    if math.isinf(limit):
+        for ell in (0.5, 2.0, 10.0):
+            assert so3_spectrum(form, ell, nu, metric, n_grid=20001).min() >= -1e-12
+        return
+    assert so3_spectrum(form, limit, nu, metric, n_grid=20001).min() >= -1e-12
+    assert so3_spectrum(form, 1.5 * limit, nu, metric, n_grid=20001).min() < -1e-10
+
+
+def _min_eig_ratio(k, X):
+    ev = np.linalg.eigvalsh(k(X))
+    return ev.min() / ev.max()
+
+
+def test_psd_on_random_rotations_at_the_limit_and_not_above():
+    rng = np.random.default_rng(6)
+    X = random_rotations(400, rng)
+    for form, nu in [("se", 2.5), ("matern", 0.5), ("matern", 2.5)]:
+        prof = "se" if form == "se" else nu
+        limit = PD_LENGTHSCALE_LIMIT[("so3", prof)]
+        k = SE3Stationary(form=form, nu=nu, lengthscale=limit, rho=(1.0, 0.0))
+        assert _min_eig_ratio(k, X) >= -1e-10, (form, nu)
+    # SE on the SO(3) geodesic at lengthscale 1.5: clearly indefinite
+    with pytest.warns(NotPositiveDefiniteWarning):
+        big = SE3Stationary(lengthscale=1.5, rho=(1.0, 0.0), bounds={"lengthscale": (1e-5, 10.0)})
+        assert _min_eig_ratio(big, X) < -1e-4
+
+
+def test_pose_psd_with_translations_at_default_bound():
+    rng = np.random.default_rng(7)
+    X = np.concatenate([random_rotations(300, rng), rng.standard_normal((300, 3))], 1)
+    for form, nu in [("se", 2.5), ("matern", 1.5), ("matern", 2.5)]:
+        k = SE3Stationary(form=form, nu=nu)
+        k.lengthscale.set_value(k.default_upper_bound())
+        assert k.is_positive_definite and k.pd_hint is None
+        assert _min_eig_ratio(k, X) >= -1e-10
+
+
+def test_default_bound_keeps_the_optimiser_in_the_pd_range():
+    k = SE3Stationary(rho=(0.5, 0.5))
+    assert k.lengthscale.bounds[1] == pytest.approx(0.4 * math.sqrt(0.5))
+    assert SE3Stationary(rho=(0.0, 1.0)).lengthscale.bounds[1] == 1e5
+    assert SE3Stationary(metric="quaternion", form="matern", nu=0.5).lengthscale.bounds[1] == 1e5
+
+
+def test_outside_the_range_warns_and_hints():
+    k = SE3Stationary(lengthscale=1.0, rho=(1.0, 0.0), bounds={"lengthscale": (1e-5, 10.0)})
+    assert not k.is_positive_definite
+    assert "smaller" not in (k.pd_hint or "") and "lengthscale <= 0.4" in k.pd_hint
+    from lfdkit.gp.kernels import SE
+
+    assert pd_hints(SE(1.0) * k) == [k.pd_hint]
+    X = random_rotations(50, np.random.default_rng(8))
+    with pytest.warns(NotPositiveDefiniteWarning, match="positive definite only"):
+        k(X)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        k(X)  # warns once per kernel
+
+
+def test_gp_cholesky_fails_outside_the_range_inside_it_works():
+    from lfdkit.errors import NotPositiveDefiniteError
+    from lfdkit.policies.gp import GPPolicy
+
+    rng = np.random.default_rng(9)
+    X = random_rotations(300, rng)
+    y = np.sin(X[:, 0])
+    bad = SE3Stationary(lengthscale=3.0, rho=(1.0, 0.0), bounds={"lengthscale": (1e-5, 10.0)})
+    pol = GPPolicy(bad, noise=1e-9, optimize=False, noise_fixed=True, noise_bounds=(1e-12, 1.0), normalize_y=False)
+    with pytest.warns(NotPositiveDefiniteWarning), pytest.raises(NotPositiveDefiniteError):
+        pol.fit(X, y)
+    good = GPPolicy(SE3Stationary(rho=(1.0, 0.0)), noise=1e-3, restarts=0, maxiter=30)
+    good.fit(X, y)
+    assert good.gps[0].kernel.lengthscale.numpy() <= 0.4 + 1e-12
+
+
+def test_spec_build_and_round_trip():
+    k = lfdkit.build("kernel", {"type": "se3", "form": "matern", "nu": 1.5, "lengthscale": 0.3,
+                                "rho": [0.8, 0.2], "metric": "quaternion"})
+    assert isinstance(k, SE3Stationary) and k.rho == (0.8, 0.2)
+    again = lfdkit.build("kernel", k.to_spec())
+    assert again.to_spec() == k.to_spec()
+    with pytest.raises(lfdkit.errors.SpecError, match="sum to 1"):
+        lfdkit.build("kernel", {"type": "se3", "rho": [0.5, 0.6]})
+    with pytest.raises(ValueError, match="6 columns"):
+        k(np.zeros((3, 4)))
