@@ -1,0 +1,364 @@
+"""Built-in specs of the structured kernels (kind ``kernel``): SE(3) poses, integer and
+categorical task variables, and the ANOVA composition (thesis 6.1.3, 6.3).
+
+============================  ===========================================  ================
+``type``                      kernel                                        thesis
+============================  ===========================================  ================
+``se3``                       stationary (SE / Matérn) on the pose distance  (6.31), (6.33)
+``se3_dot``                   dot product on canonical poses                 (6.29)
+``integer``                   a real kernel on warped integers               (6.66)-(6.67)
+``cosine``                    cosine kernel                                  (6.68)
+``compound_symmetry``         compound symmetry over category codes          (6.69)
+``group_compound_symmetry``   group compound symmetry                        (6.70)-(6.71)
+``anova``                     prod (1 + k_i) - 1 over child kernels          (6.75)
+============================  ===========================================  ================
+
+Sums (6.73) and products (6.74) across input dimensions are the core ``sum`` and ``product``
+kernels; any of these nest in any other in a task file. Each kernel sees the input columns of
+its ``active_dims``; the columns are the task's ``inputs`` in order. :func:`resolve_input_names`
+turns input *names* in ``active_dims`` into those column numbers (and fills the ``levels`` of a
+compound-symmetry kernel from a categorical input), for a task loader to apply to the raw
+policy mapping before validation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Annotated, Any, ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from lfdkit import hookimpl
+from lfdkit.spec.base import Component, ComponentSpec
+from lfdkit.spec.types import FiniteFloat, NonNegativeFloat, PositiveFloat, PositiveInt
+
+Lengthscale = PositiveFloat | list[PositiveFloat]
+Rho = tuple[NonNegativeFloat, NonNegativeFloat]
+
+
+class _StructuredSpec(ComponentSpec):
+    kind: ClassVar[str] = "kernel"
+    #: names of the hyperparameters (for ``fixed`` / ``bounds`` validation)
+    hyperparameters: ClassVar[tuple[str, ...]] = ()
+
+    active_dims: list[int] | None = Field(None, description="input columns this kernel sees (default: all)")
+    fixed: list[str] = Field(default_factory=list, description="hyperparameters that are not optimised")
+    bounds: dict[str, tuple[PositiveFloat, PositiveFloat]] = Field(
+        default_factory=dict, description="hyperparameter -> [lower, upper] bounds on the positive value"
+    )
+
+    @model_validator(mode="after")
+    def _check_common(self) -> "_StructuredSpec":
+        known = set(self.hyperparameters)
+        for name in list(self.fixed) + list(self.bounds):
+            if name not in known:
+                raise ValueError(f"unknown hyperparameter {name!r}; this kernel has {', '.join(sorted(known)) or 'none'}")
+        for name, (lo, hi) in self.bounds.items():
+            if not lo < hi:
+                raise ValueError(f"bounds of {name!r}: lower {lo} must be below upper {hi}")
+        if self.active_dims is not None and any(i < 0 for i in self.active_dims):
+            raise ValueError("active_dims must be column indices >= 0")
+        return self
+
+    def _common(self) -> dict[str, Any]:
+        return {"active_dims": self.active_dims, "fixed": self.fixed, "bounds": self.bounds}
+
+
+def _check_rho(rho: tuple[float, float]) -> tuple[float, float]:
+    if abs(rho[0] + rho[1] - 1.0) > 1e-9:
+        raise ValueError(f"rho must be two weights >= 0 that sum to 1 (rotation, translation), got {list(rho)}")
+    return rho
+
+
+# --------------------------------------------------------------------------- SE(3)
+class SE3Spec(_StructuredSpec):
+    """Stationary kernel over poses (axis-angle, translation: 6 columns; 3 for rotations only) on the
+    distance sqrt(rho1 d_geo^2 + rho2 |v - v'|^2) (6.31); form se is (6.33). Positive definite only
+    for lengthscale <= limit * sqrt(rho1) (limit in radians: so3 SE 0.4, Matérn 1/2 0.7, 3/2 0.45,
+    5/2 0.4; quaternion SE 0.8, Matérn 1/2 any, 3/2 1.2, 5/2 0.9), the default upper bound."""
+
+    hyperparameters: ClassVar[tuple[str, ...]] = ("lengthscale", "variance")
+    type: Literal["se3"] = "se3"
+    form: Literal["se", "matern"] = Field("se", description="profile: squared exponential or Matérn")
+    nu: Literal[0.5, 1.5, 2.5] = Field(2.5, description="Matérn smoothness (form matern)")
+    lengthscale: PositiveFloat = Field(0.2, description="lengthscale of the pose distance (radians for rotations)")
+    variance: PositiveFloat = Field(1.0, description="signal variance")
+    rho: Rho = Field((0.5, 0.5), description="(rotation, translation) weights of (6.31), >= 0, sum 1; not optimised")
+    metric: Literal["so3", "quaternion"] = Field(
+        "so3", description="rotation distance: so3 geodesic (angle of R^T R') or quaternion ((6.30) as printed)"
+    )
+
+    @model_validator(mode="after")
+    def _rho_sum(self) -> "SE3Spec":
+        _check_rho(self.rho)
+        return self
+
+    def build(self) -> Any:
+        from lfdkit.gp.kernels.se3 import SE3Stationary
+
+        return SE3Stationary(form=self.form, nu=self.nu, lengthscale=self.lengthscale, variance=self.variance,
+                             rho=self.rho, metric=self.metric, **self._common())
+
+
+class SE3DotSpec(_StructuredSpec):
+    """Dot product on canonical poses (6.29): bias + variance * (rho1 <r, r'> + rho2 <v, v'>)."""
+
+    hyperparameters: ClassVar[tuple[str, ...]] = ("variance", "bias")
+    type: Literal["se3_dot"] = "se3_dot"
+    variance: PositiveFloat = Field(1.0, description="scale of the dot product")
+    bias: NonNegativeFloat = Field(0.0, description="sigma_0^2; 0 means no bias term")
+    rho: Rho = Field((0.5, 0.5), description="(rotation, translation) weights, >= 0, sum 1; not optimised")
+
+    @model_validator(mode="after")
+    def _rho_sum(self) -> "SE3DotSpec":
+        _check_rho(self.rho)
+        return self
+
+    def build(self) -> Any:
+        from lfdkit.gp.kernels.se3 import SE3Dot
+
+        return SE3Dot(variance=self.variance, bias=self.bias, rho=self.rho, **self._common())
+
+
+# --------------------------------------------------------------------------- integers
+class _Warp(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    def settings(self) -> dict[str, Any]:
+        return self.model_dump(exclude={"type"})
+
+
+class IdentityWarp(_Warp):
+    """F(i) = i."""
+
+    type: Literal["identity"] = "identity"
+
+
+class PiecewiseLinearWarp(_Warp):
+    """F linear between the knots, F(knot_0) = 0, with positive learnt increments."""
+
+    type: Literal["piecewise_linear"] = "piecewise_linear"
+    knots: list[FiniteFloat] = Field(min_length=2, description="strictly increasing integer knots, e.g. the levels")
+    increments: list[PositiveFloat] | None = Field(
+        None, description="F(knot_j+1) - F(knot_j), hyperparameters (default: the knot spacing)"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> "PiecewiseLinearWarp":
+        if any(b <= a for a, b in zip(self.knots, self.knots[1:])):
+            raise ValueError("knots must be strictly increasing")
+        if self.increments is not None and len(self.increments) != len(self.knots) - 1:
+            raise ValueError(f"{len(self.knots)} knots need {len(self.knots) - 1} increments")
+        return self
+
+
+class UniformWarp(_Warp):
+    """F = CDF of the uniform distribution on [low, high]."""
+
+    type: Literal["uniform"] = "uniform"
+    low: FiniteFloat = Field(0.0, description="lower end (F = 0)")
+    high: FiniteFloat = Field(1.0, description="upper end (F = 1)")
+
+    @model_validator(mode="after")
+    def _check(self) -> "UniformWarp":
+        if not self.high > self.low:
+            raise ValueError("high must be above low")
+        return self
+
+
+class NormalWarp(_Warp):
+    """F = CDF of the normal distribution N(mean, std^2)."""
+
+    type: Literal["normal"] = "normal"
+    mean: FiniteFloat = Field(0.0, description="mean")
+    std: PositiveFloat = Field(1.0, description="standard deviation")
+
+
+class LognormalWarp(_Warp):
+    """F = CDF of the lognormal distribution (log i ~ N(mu, sigma^2)); F = 0 for i <= 0."""
+
+    type: Literal["lognormal"] = "lognormal"
+    mu: FiniteFloat = Field(0.0, description="mean of log i")
+    sigma: PositiveFloat = Field(1.0, description="standard deviation of log i")
+
+
+Warp = Annotated[IdentityWarp | PiecewiseLinearWarp | UniformWarp | NormalWarp | LognormalWarp,
+                 Field(discriminator="type")]
+
+
+class IntegerSpec(_StructuredSpec):
+    """A real kernel on warped integers, k(i, i') = kernel(F(i), F(i')) (6.67); inputs are rounded."""
+
+    hyperparameters: ClassVar[tuple[str, ...]] = ("increments",)
+    contract_example: ClassVar[dict[str, Any]] = {
+        "type": "integer", "warp": {"type": "piecewise_linear", "knots": [2, 3, 4, 5, 6]},
+        "kernel": {"type": "se", "lengthscale": 1.5},
+    }
+    type: Literal["integer"] = "integer"
+    warp: Warp = Field(default_factory=IdentityWarp, description="order-preserving warping F (6.66)")
+    kernel: Component("kernel") = Field(description="kernel on the warped values")  # type: ignore[valid-type]
+    round: bool = Field(True, description="round inputs to the nearest integer before warping")
+
+    def build(self) -> Any:
+        from lfdkit.gp.kernels.integer import IntegerKernel
+
+        settings = self.warp.settings()
+        return IntegerKernel(self.kernel.build(), self.warp.type, round=self.round, **settings, **self._common())
+
+
+class CosineSpec(_StructuredSpec):
+    """Cosine kernel (6.68), variance * cos(beta (x - x')); beta bounded to (1e-5, pi] by default."""
+
+    hyperparameters: ClassVar[tuple[str, ...]] = ("beta", "variance")
+    type: Literal["cosine"] = "cosine"
+    beta: Lengthscale = Field(1.0, description="frequency, one value or one per column")
+    variance: PositiveFloat = Field(1.0, description="signal variance")
+
+    def build(self) -> Any:
+        from lfdkit.gp.kernels.integer import Cosine
+
+        return Cosine(beta=self.beta, variance=self.variance, **self._common())
+
+
+# --------------------------------------------------------------------------- categories
+class CompoundSymmetrySpec(_StructuredSpec):
+    """Compound symmetry (6.69) on category codes: K = shared_variance J + category_variance (I - J/m),
+    PSD for every value; v = shared + category (1 - 1/m), c = shared - category / m."""
+
+    hyperparameters: ClassVar[tuple[str, ...]] = ("shared_variance", "category_variance")
+    type: Literal["compound_symmetry"] = "compound_symmetry"
+    levels: PositiveInt | list[str] | None = Field(
+        None, description="the categories (or their number m); without it covariances are >= 0 only"
+    )
+    shared_variance: PositiveFloat = Field(0.5, description="variance common to all categories")
+    category_variance: PositiveFloat = Field(1.0, description="variance specific to each category")
+
+    def build(self) -> Any:
+        from lfdkit.gp.kernels.categorical import CompoundSymmetry
+
+        m = len(self.levels) if isinstance(self.levels, list) else self.levels
+        return CompoundSymmetry(levels=m, shared_variance=self.shared_variance,
+                                category_variance=self.category_variance, **self._common())
+
+
+class GroupCompoundSymmetrySpec(_StructuredSpec):
+    """Group compound symmetry (6.70)-(6.71): K = Z C Z^T + sum_g w_g P_g, C from group variances and
+    spherical angles; PSD for every value."""
+
+    hyperparameters: ClassVar[tuple[str, ...]] = ("group_variance", "within_variance", "angles")
+    contract_example: ClassVar[dict[str, Any]] = {
+        "type": "group_compound_symmetry", "groups": [0, 0, 1, 1, 1, 2], "angles": [1.0, 2.0, 0.7],
+    }
+    type: Literal["group_compound_symmetry"] = "group_compound_symmetry"
+    groups: list[Annotated[int, Field(strict=True, ge=0)]] = Field(
+        min_length=1, description="group 0..G-1 of each category code 0..m-1"
+    )
+    group_variance: PositiveFloat | list[PositiveFloat] = Field(1.0, description="(G) variances of the group means")
+    within_variance: PositiveFloat | list[PositiveFloat] = Field(1.0, description="(G) variances within each group")
+    angles: list[Annotated[float, Field(strict=True, gt=0, lt=math.pi)]] | None = Field(
+        None, description="G(G-1)/2 angles in (0, pi) of the group correlations (default pi/2: uncorrelated)"
+    )
+
+    @model_validator(mode="after")
+    def _check_groups(self) -> "GroupCompoundSymmetrySpec":
+        G = max(self.groups) + 1
+        if set(self.groups) != set(range(G)):
+            raise ValueError(f"groups must use every group 0..{G - 1}")
+        for name in ("group_variance", "within_variance"):
+            v = getattr(self, name)
+            if isinstance(v, list) and len(v) != G:
+                raise ValueError(f"{name} needs {G} values, one per group")
+        if self.angles is not None and len(self.angles) != G * (G - 1) // 2:
+            raise ValueError(f"angles needs {G * (G - 1) // 2} values for {G} groups")
+        return self
+
+    def build(self) -> Any:
+        from lfdkit.gp.kernels.categorical import GroupCompoundSymmetry
+
+        return GroupCompoundSymmetry(self.groups, group_variance=self.group_variance,
+                                     within_variance=self.within_variance, angles=self.angles, **self._common())
+
+
+# --------------------------------------------------------------------------- ANOVA
+class AnovaSpec(ComponentSpec):
+    """ANOVA composition (6.75): prod_i (1 + k_i) - 1, every interaction order (or up to max_order)."""
+
+    kind: ClassVar[str] = "kernel"
+    contract_example: ClassVar[dict[str, Any]] = {
+        "type": "anova",
+        "kernels": [{"type": "se", "active_dims": [0]},
+                    {"type": "integer", "warp": {"type": "uniform", "low": 2, "high": 6},
+                     "kernel": {"type": "cosine", "beta": 2.0}, "active_dims": [1]},
+                    {"type": "compound_symmetry", "levels": 4, "active_dims": [2]}],
+    }
+    type: Literal["anova"] = "anova"
+    kernels: list[Component("kernel")] = Field(min_length=1, description="the kernels combined")  # type: ignore[valid-type]
+    max_order: PositiveInt | None = Field(None, description="highest interaction order kept (default: all)")
+    active_dims: list[int] | None = Field(None, description="input columns this kernel sees (default: all)")
+
+    def build(self) -> Any:
+        from lfdkit.gp.kernels.anova import Anova
+
+        return Anova([k.build() for k in self.kernels], max_order=self.max_order, active_dims=self.active_dims)
+
+
+# --------------------------------------------------------------------------- names
+def _variables(inputs: Sequence[Any]) -> list[dict[str, Any]]:
+    out = []
+    for v in inputs:
+        if isinstance(v, str):
+            out.append({"name": v})
+        elif isinstance(v, Mapping):
+            out.append(dict(v))
+        else:  # a VariableSpec
+            out.append({"name": v.name, "type": getattr(v, "type", "real"), "levels": getattr(v, "levels", None)})
+    return out
+
+
+def resolve_input_names(mapping: Any, inputs: Sequence[Any]) -> Any:
+    """A copy of a (raw) kernel or policy mapping with input names in ``active_dims`` replaced by
+    column numbers.
+
+    Args:
+        mapping: any nested dict/list structure, e.g. the task file's ``policy`` mapping.
+        inputs: the task's input variables in order (names, ``{name, type, levels}`` mappings or
+            ``VariableSpec`` objects); variable j is column j.
+
+    A ``compound_symmetry`` mapping without ``levels`` whose single column is a categorical
+    input with levels gets ``levels`` from it. An unknown name raises ``ValueError`` naming the
+    known ones. Integers are left as they are.
+    """
+    variables = _variables(inputs)
+    index = {v["name"]: i for i, v in enumerate(variables)}
+
+    def col(x: Any) -> Any:
+        if isinstance(x, str):
+            if x not in index:
+                raise ValueError(f"active_dims: {x!r} is not a task input; inputs are {', '.join(index) or 'none'}")
+            return index[x]
+        return x
+
+    def walk(obj: Any) -> Any:
+        if isinstance(obj, list):
+            return [walk(x) for x in obj]
+        if not isinstance(obj, Mapping):
+            return obj
+        out = {k: walk(v) for k, v in obj.items()}
+        dims = out.get("active_dims")
+        if isinstance(dims, list):
+            out["active_dims"] = [col(x) for x in dims]
+            if (out.get("type") == "compound_symmetry" and out.get("levels") is None
+                    and len(out["active_dims"]) == 1 and isinstance(out["active_dims"][0], int)
+                    and 0 <= out["active_dims"][0] < len(variables)):
+                levels = variables[out["active_dims"][0]].get("levels")
+                if levels:
+                    out["levels"] = list(levels)
+        return out
+
+    return walk(mapping)
+
+
+@hookimpl
+def lfdkit_register_kernels() -> list[type]:
+    return [SE3Spec, SE3DotSpec, IntegerSpec, CosineSpec, CompoundSymmetrySpec, GroupCompoundSymmetrySpec, AnovaSpec]

@@ -1,0 +1,95 @@
+"""ANOVA composition of kernels across input dimensions, thesis (6.75).
+
+    k(x, x') = prod_i (1 + k_i(x, x')) - 1 = sum over non-empty subsets S of prod_{i in S} k_i
+
+i.e. every interaction order at once: the sum (6.73) is the order-1 part and the product
+(6.74) the order-D part. With ``max_order = q`` only orders 1..q are kept,
+``sum_{n=1}^{q} e_n(k_1, ..., k_D)`` with the elementary symmetric polynomials e_n computed by
+the Newton-Girard identities (Duvenaud et al., additive GPs). Each order is a sum of products
+of PSD kernels, so the result is PSD. Each child applies its own ``active_dims``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import torch
+
+from lfdkit.gp.kernels.base import Kernel
+
+
+def elementary_symmetric(parts: Sequence[torch.Tensor], max_order: int) -> list[torch.Tensor]:
+    """``[e_1, ..., e_q]`` of the tensors ``parts`` (elementwise), Newton-Girard."""
+    p = [None] + [sum(t**j for t in parts) for j in range(1, max_order + 1)]
+    e = [torch.ones_like(parts[0])]
+    for n in range(1, max_order + 1):
+        acc = torch.zeros_like(parts[0])
+        for j in range(1, n + 1):
+            acc = acc + (-1) ** (j - 1) * e[n - j] * p[j]
+        e.append(acc / n)
+    return e[1:]
+
+
+class Anova(Kernel):
+    """ANOVA kernel (6.75) of the child kernels.
+
+    Args:
+        kernels: the one-dimensional (or any) kernels, each with its own ``active_dims``.
+        max_order: keep interaction orders 1..max_order (default: all, exactly (6.75)).
+    """
+
+    type_name = "anova"
+
+    def __init__(self, kernels: Sequence[Kernel], max_order: int | None = None,
+                 active_dims: Sequence[int] | None = None):
+        super().__init__(active_dims=active_dims)
+        ks = list(kernels)
+        if not ks or not all(isinstance(k, Kernel) for k in ks):
+            raise ValueError("anova needs at least one kernel")
+        if max_order is not None and int(max_order) < 1:
+            raise ValueError(f"anova max_order must be >= 1, got {max_order}")
+        self.kernels = ks
+        self.max_order = None if max_order is None or int(max_order) >= len(ks) else int(max_order)
+
+    def children(self) -> list[Kernel]:
+        return list(self.kernels)
+
+    def _combine(self, parts: list[torch.Tensor]) -> torch.Tensor:
+        if self.max_order is None:
+            out = 1.0 + parts[0]
+            for t in parts[1:]:
+                out = out * (1.0 + t)
+            return out - 1.0
+        return sum(elementary_symmetric(parts, self.max_order))  # type: ignore[return-value]
+
+    def forward(self, X1: torch.Tensor, X2: torch.Tensor) -> torch.Tensor:
+        return self._combine([k.K(X1) if X2 is X1 else k.K(X1, X2) for k in self.kernels])
+
+    def forward_diag(self, X: torch.Tensor) -> torch.Tensor:
+        return self._combine([k.Kdiag(X) for k in self.kernels])
+
+    def example_inputs(self, n: int, rng: Any) -> Any:
+        import numpy as np
+
+        # columns drawn by the child that names them (integers, categories, poses ...)
+        d = self.input_dim_hint()
+        X = rng.standard_normal((n, d))
+        for k in self.kernels:
+            Xk = k.example_inputs(n, rng)
+            cols = k.active_dims if k.active_dims is not None else list(range(Xk.shape[1]))
+            if k.active_dims is not None:
+                X[:, cols] = Xk[:, cols]
+            elif Xk.shape[1] <= d:
+                X[:, :Xk.shape[1]] = Xk
+        return np.asarray(X)
+
+    def to_spec(self) -> dict[str, Any]:
+        spec: dict[str, Any] = {"type": self.type_name, "kernels": [k.to_spec() for k in self.kernels]}
+        if self.max_order is not None:
+            spec["max_order"] = self.max_order
+        if self.active_dims is not None:
+            spec["active_dims"] = list(self.active_dims)
+        return spec
+
+
+__all__ = ["Anova", "elementary_symmetric"]

@@ -1,0 +1,53 @@
+"""Specs of the structured kernels: registration, validation messages, input names."""
+
+import pytest
+
+import lfdkit
+from lfdkit.builtins.structured_kernels import resolve_input_names
+from lfdkit.registry import get_registry
+
+NAMES = ["anova", "compound_symmetry", "cosine", "group_compound_symmetry", "integer", "se3", "se3_dot"]
+
+
+def test_registered():
+    assert set(NAMES) <= set(get_registry().entries["kernel"])
+
+
+def test_every_kernel_example_builds_and_round_trips():
+    from lfdkit.testing.kernels import check_registered_kernel
+
+    for name in NAMES:
+        check_registered_kernel(name, n=6)
+
+
+@pytest.mark.parametrize("mapping, message", [
+    ({"type": "se3", "fixed": ["rho"]}, "unknown hyperparameter 'rho'"),
+    ({"type": "se3", "form": "rq"}, "form"),
+    ({"type": "cosine", "beta": -1.0}, "greater than 0"),
+    ({"type": "compound_symmetry", "levels": 0}, "greater than 0"),
+    ({"type": "integer", "kernel": {"type": "se"}, "warp": {"type": "gamma"}}, "warp"),
+    ({"type": "anova", "kernels": []}, "at least 1"),
+    ({"type": "anova", "kernels": [{"type": "se"}], "max_order": 0}, "greater than 0"),
+])
+def test_validation_messages(mapping, message):
+    with pytest.raises(lfdkit.errors.SpecError, match=message):
+        lfdkit.build("kernel", mapping)
+
+
+def test_resolve_input_names():
+    inputs = [{"name": "phase", "type": "real"}, {"name": "size", "type": "integer"},
+              {"name": "letter", "type": "categorical", "levels": ["C", "G", "N", "S"]}]
+    policy = {"type": "gp", "kernel": {"type": "anova", "kernels": [
+        {"type": "se", "active_dims": ["phase"]},
+        {"type": "integer", "kernel": {"type": "cosine"}, "active_dims": ["size"]},
+        {"type": "compound_symmetry", "active_dims": ["letter"]}]}}
+    out = resolve_input_names(policy, inputs)
+    ks = out["kernel"]["kernels"]
+    assert [k["active_dims"] for k in ks] == [[0], [1], [2]]
+    assert ks[2]["levels"] == ["C", "G", "N", "S"]
+    assert policy["kernel"]["kernels"][0]["active_dims"] == ["phase"]  # input left alone
+    k = lfdkit.build("kernel", out["kernel"])
+    assert k.kernels[2].levels == 4
+    with pytest.raises(ValueError, match="not a task input; inputs are phase, size, letter"):
+        resolve_input_names({"active_dims": ["time"]}, inputs)
+    assert resolve_input_names({"active_dims": [1]}, ["a", "b"]) == {"active_dims": [1]}
