@@ -1,0 +1,174 @@
+"""Built-in multi-output and derivative policy specs (kind ``policy``): ``lmc`` and ``gp_derivative``.
+
+The numerics are in :mod:`lfdkit.gp.multioutput` and :mod:`lfdkit.gp.derivatives`; the runtime
+policies in :mod:`lfdkit.policies.lmc` and :mod:`lfdkit.policies.derivative` (imported lazily).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from lfdkit import hookimpl
+from lfdkit.spec.base import Component, ComponentSpec
+from lfdkit.spec.types import FiniteFloat, NonNegativeInt, PositiveFloat, PositiveInt
+
+
+def _check_bounds(name: str, bounds: tuple[float, float]) -> None:
+    lo, hi = bounds
+    if not lo < hi:
+        raise ValueError(f"{name}: lower {lo} must be below upper {hi}")
+
+
+class CoregionalizationSpec(BaseModel):
+    """Values of one coregionalisation matrix B_q = L L^T + diag(kappa) (thesis 6.14)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    L: list[list[FiniteFloat]] = Field(description="(m, rank) real matrix, one row per output")
+    kappa: list[PositiveFloat] = Field(description="(m,) positive diagonal, one value per output")
+
+    @model_validator(mode="after")
+    def _check_shape(self) -> "CoregionalizationSpec":
+        if len(self.L) != len(self.kappa):
+            raise ValueError(f"L has {len(self.L)} rows but kappa has {len(self.kappa)} entries (one per output)")
+        if len({len(row) for row in self.L}) > 1:
+            raise ValueError("every row of L must have the same length (the rank)")
+        return self
+
+
+class LMCPolicySpec(ComponentSpec):
+    """Multi-output GP policy, linear model of coregionalisation: cov(f_i(x), f_j(x')) = sum_q B_q[i, j] k_q(x, x') with learnt B_q = L_q L_q^T + diag(kappa_q) (thesis 6.14-6.15).
+
+    Fix the latent kernels' variance (``fixed: [variance]``): B_q carries the output scale.
+    """
+
+    kind: ClassVar[str] = "policy"
+    type: Literal["lmc"] = "lmc"
+    kernels: list[Component("kernel")] = Field(  # type: ignore[valid-type]
+        min_length=1, description="the Q latent kernels k_q"
+    )
+    rank: NonNegativeInt = Field(1, description="columns of each L_q (rank of B_q minus its diagonal)")
+    noise: PositiveFloat | list[PositiveFloat] = Field(
+        0.01, description="noise variance, one for all outputs or one per output (normalised units if normalize_y)"
+    )
+    coregionalization: list[CoregionalizationSpec] | None = Field(
+        None, description="starting values {L, kappa} per latent kernel; null: from the empirical output covariance"
+    )
+    optimize: bool = Field(True, description="fit hyperparameters by maximising the log marginal likelihood")
+    restarts: NonNegativeInt = Field(2, description="extra random restarts of the optimiser")
+    normalize_y: bool = Field(True, description="standardise each output before fitting")
+    replication: Literal["auto", "off"] = Field("auto", description="exploit replicated inputs (thesis 6.5)")
+    noise_fixed: bool = Field(False, description="keep the noise variances at their given values")
+    noise_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
+        (1e-5, 1e5), description="[lower, upper] bounds of the noise variances while optimising"
+    )
+    kappa_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
+        (1e-6, 1e5), description="[lower, upper] bounds of the entries of kappa_q"
+    )
+    maxiter: PositiveInt = Field(200, description="L-BFGS-B iterations per start")
+    seed: NonNegativeInt = Field(0, description="seed of the random restarts and of the starting L_q")
+
+    @model_validator(mode="after")
+    def _check(self) -> "LMCPolicySpec":
+        _check_bounds("noise_bounds", self.noise_bounds)
+        _check_bounds("kappa_bounds", self.kappa_bounds)
+        if self.coregionalization is not None:
+            if len(self.coregionalization) != len(self.kernels):
+                raise ValueError(
+                    f"coregionalization has {len(self.coregionalization)} entries for {len(self.kernels)} kernels"
+                )
+            for q, c in enumerate(self.coregionalization):
+                if c.L and len(c.L[0]) != self.rank:
+                    raise ValueError(f"coregionalization[{q}].L has {len(c.L[0])} columns but rank is {self.rank}")
+            if len({len(c.kappa) for c in self.coregionalization}) > 1:
+                raise ValueError("every coregionalization entry must have one kappa per output (same length)")
+        return self
+
+    def build(self) -> Any:
+        from lfdkit.policies.lmc import LMCPolicy
+
+        coreg = None
+        if self.coregionalization is not None:
+            coreg = [{"L": c.L, "kappa": c.kappa} for c in self.coregionalization]
+        return LMCPolicy(
+            kernels=[k.build() for k in self.kernels],
+            rank=self.rank,
+            noise=self.noise,
+            coregionalization=coreg,
+            optimize=self.optimize,
+            restarts=self.restarts,
+            normalize_y=self.normalize_y,
+            replication=self.replication,
+            noise_fixed=self.noise_fixed,
+            noise_bounds=self.noise_bounds,
+            kappa_bounds=self.kappa_bounds,
+            maxiter=self.maxiter,
+            seed=self.seed,
+        )
+
+
+class DerivativeGPPolicySpec(ComponentSpec):
+    """Exact GP policy, one GP per output, trained on values and derivative observations (e.g. velocities) and predicting both with their uncertainty (thesis 6.17-6.25).
+
+    ``fit(X, Y, dY=, dX=)`` takes derivatives with respect to input column ``derivative_dim``;
+    ``predict_derivative(Xs)`` returns their predictive distribution.
+    """
+
+    kind: ClassVar[str] = "policy"
+    type: Literal["gp_derivative"] = "gp_derivative"
+    kernel: Component("kernel") = Field(  # type: ignore[valid-type]
+        description="covariance function: se, matern (nu 2.5), rq, linear, constant, or sums/products of them on "
+        "the derivative column (other kernels only on other columns)"
+    )
+    derivative_dim: NonNegativeInt = Field(0, description="input column the derivatives are taken with respect to")
+    noise: PositiveFloat = Field(0.01, description="value noise variance (normalised units if normalize_y)")
+    derivative_noise: PositiveFloat = Field(
+        0.01, description="derivative noise variance ((normalised) output units per input unit, squared)"
+    )
+    optimize: bool = Field(True, description="fit hyperparameters by maximising the log marginal likelihood")
+    restarts: NonNegativeInt = Field(3, description="extra random restarts of the optimiser")
+    normalize_y: bool = Field(True, description="standardise each output (values; derivatives scaled alike)")
+    replication: Literal["auto", "off"] = Field("auto", description="exploit replicated inputs (thesis 6.5)")
+    noise_fixed: bool = Field(False, description="keep the value noise variance at its given value")
+    noise_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
+        (1e-5, 1e5), description="[lower, upper] bounds of the value noise variance"
+    )
+    derivative_noise_fixed: bool = Field(False, description="keep the derivative noise variance at its given value")
+    derivative_noise_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
+        (1e-5, 1e5), description="[lower, upper] bounds of the derivative noise variance"
+    )
+    maxiter: PositiveInt = Field(200, description="L-BFGS-B iterations per start")
+    seed: NonNegativeInt = Field(0, description="seed of the random restarts")
+
+    @model_validator(mode="after")
+    def _check(self) -> "DerivativeGPPolicySpec":
+        _check_bounds("noise_bounds", self.noise_bounds)
+        _check_bounds("derivative_noise_bounds", self.derivative_noise_bounds)
+        return self
+
+    def build(self) -> Any:
+        from lfdkit.policies.derivative import DerivativeGPPolicy
+
+        return DerivativeGPPolicy(
+            kernel=self.kernel.build(),
+            noise=self.noise,
+            derivative_noise=self.derivative_noise,
+            derivative_dim=self.derivative_dim,
+            optimize=self.optimize,
+            restarts=self.restarts,
+            normalize_y=self.normalize_y,
+            replication=self.replication,
+            noise_fixed=self.noise_fixed,
+            noise_bounds=self.noise_bounds,
+            derivative_noise_fixed=self.derivative_noise_fixed,
+            derivative_noise_bounds=self.derivative_noise_bounds,
+            maxiter=self.maxiter,
+            seed=self.seed,
+        )
+
+
+@hookimpl
+def lfdkit_register_policys() -> list[type]:
+    return [LMCPolicySpec, DerivativeGPPolicySpec]

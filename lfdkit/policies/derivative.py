@@ -1,0 +1,356 @@
+"""GP policy trained on values and/or derivative observations, predicting both (thesis 6.1.2).
+
+One independent exact GP per output (as :class:`lfdkit.policies.gp.GPPolicy`), each on the joint
+value/derivative covariance (6.22) of :mod:`lfdkit.gp.derivatives`, with its own kernel copy,
+value noise and derivative noise, learnt by maximising the log marginal likelihood (3.61).
+
+Derivative observations dY (Nd, m) are partial derivatives of the outputs with respect to one
+input column (``derivative_dim``, default 0, the phase or time), at inputs dX (Nd, d).
+
+Units: with ``normalize_y`` (default) each output y_j is standardised with the mean and standard
+deviation of its *values* (y - mu_j) / s_j, so its derivatives become dy_j / s_j (no shift);
+``noise`` is in standardised units^2 and ``derivative_noise`` in (standardised units per input
+unit)^2. Predictions are in original units: values in output units, derivatives in output units
+per input unit. For a phase input s = t / T, a velocity dy/dt given as data must be multiplied by
+the demonstration's duration T (dy/ds = T dy/dt); a predicted dy/ds divided by T gives dy/dt.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from lfdkit.gp.derivatives import VALUE, DerivativeGP
+from lfdkit.gp.kernels.base import Kernel
+from lfdkit.gp.optimize import maximize
+from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
+from lfdkit.policies.gp import Prediction
+
+
+def _as_2d(a: np.ndarray, name: str, cols: int | None = None) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[:, None]
+    if a.ndim != 2:
+        raise ValueError(f"{name} must have shape (N, k), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} has non-finite values")
+    if cols is not None and a.shape[1] != cols:
+        raise ValueError(f"{name} must have {cols} columns, got {a.shape[1]}")
+    return a
+
+
+class DerivativeGPPolicy:
+    """Exact GP policy with derivative observations and derivative predictions.
+
+    Args:
+        kernel: covariance function (copied per output); needs derivative rules in the column
+            ``derivative_dim`` (built in: se, matern nu=2.5, rq, linear, constant, sum, product).
+        noise: value noise variance (standardised units if ``normalize_y``); start value.
+        derivative_noise: derivative noise variance (standardised units per input unit, squared).
+        derivative_dim: input column the derivative observations/predictions refer to.
+        optimize, restarts, normalize_y, replication, seed, maxiter, noise_bounds, noise_fixed:
+            as :class:`lfdkit.policies.gp.GPPolicy`.
+        derivative_noise_bounds, derivative_noise_fixed: the same for ``derivative_noise``.
+    """
+
+    type_name = "gp_derivative"
+
+    def __init__(
+        self,
+        kernel: Kernel,
+        noise: float = 0.01,
+        derivative_noise: float = 0.01,
+        derivative_dim: int = 0,
+        optimize: bool = True,
+        restarts: int = 3,
+        normalize_y: bool = True,
+        replication: str = "auto",
+        seed: int = 0,
+        maxiter: int = 200,
+        noise_bounds: tuple[float, float] | None = None,
+        noise_fixed: bool = False,
+        derivative_noise_bounds: tuple[float, float] | None = None,
+        derivative_noise_fixed: bool = False,
+    ):
+        if replication not in ("auto", "off"):
+            raise ValueError(f"replication must be 'auto' or 'off', got {replication!r}")
+        if int(derivative_dim) < 0:
+            raise ValueError("derivative_dim must be an input column >= 0")
+        self.kernel = kernel
+        self.noise = float(noise)
+        self.derivative_noise = float(derivative_noise)
+        self.derivative_dim = int(derivative_dim)
+        self.optimize = bool(optimize)
+        self.restarts = int(restarts)
+        self.normalize_y = bool(normalize_y)
+        self.replication = replication
+        self.seed = int(seed)
+        self.maxiter = int(maxiter)
+        self.noise_bounds = None if noise_bounds is None else (float(noise_bounds[0]), float(noise_bounds[1]))
+        self.noise_fixed = bool(noise_fixed)
+        self.derivative_noise_bounds = (
+            None if derivative_noise_bounds is None else (float(derivative_noise_bounds[0]), float(derivative_noise_bounds[1]))
+        )
+        self.derivative_noise_fixed = bool(derivative_noise_fixed)
+        self.gps: list[DerivativeGP] = []
+        self.fit_info: dict[str, Any] = {}
+        self._X: np.ndarray | None = None
+        self._Y: np.ndarray | None = None
+        self._dX: np.ndarray | None = None
+        self._dY: np.ndarray | None = None
+        self._noise_var: np.ndarray | None = None
+        self._y_mean = np.zeros(0)
+        self._y_std = np.ones(0)
+
+    @property
+    def is_fitted(self) -> bool:
+        return bool(self.gps)
+
+    @property
+    def input_dim(self) -> int:
+        return 0 if self._X is None else int(self._X.shape[1])
+
+    @property
+    def output_dim(self) -> int:
+        return 0 if self._Y is None else int(self._Y.shape[1])
+
+    # ------------------------------------------------------------------ fit
+    def _setup(self, X: np.ndarray, Y: np.ndarray, dY: np.ndarray | None, dX: np.ndarray | None,
+               noise_var: np.ndarray | None) -> None:
+        X = _as_2d(X, "X")
+        Y = _as_2d(Y, "Y")
+        if X.shape[0] != Y.shape[0]:
+            raise ValueError(f"X has {X.shape[0]} rows but Y has {Y.shape[0]}")
+        d, m = X.shape[1], Y.shape[1]
+        if self.derivative_dim >= d:
+            raise ValueError(f"derivative_dim {self.derivative_dim} is not an input column (inputs have {d})")
+        if dY is not None:
+            dY = _as_2d(dY, "dY", cols=m)
+            dX = X if dX is None else _as_2d(dX, "dX", cols=d)
+            if dX.shape[0] != dY.shape[0]:
+                raise ValueError(f"dX has {dX.shape[0]} rows but dY has {dY.shape[0]}")
+        elif dX is not None:
+            raise ValueError("dX given without dY")
+        if noise_var is not None:
+            noise_var = _as_2d(noise_var, "noise_var")
+            noise_var = np.repeat(noise_var, m, axis=1) if noise_var.shape[1] == 1 and m > 1 else noise_var
+            if noise_var.shape != Y.shape or np.any(noise_var < 0):
+                raise ValueError(f"noise_var must be >= 0 with the shape of Y {Y.shape}, got {noise_var.shape}")
+        self._X, self._Y, self._dX, self._dY, self._noise_var = X, Y, dX, dY, noise_var
+        if self.normalize_y and Y.shape[0] > 0:
+            self._y_mean = Y.mean(axis=0)
+            std = Y.std(axis=0)
+            self._y_std = np.where(std < 10 * np.finfo(np.float64).eps, 1.0, std)
+        else:
+            self._y_mean, self._y_std = np.zeros(m), np.ones(m)
+
+    def _set_gp_data(self, gp: DerivativeGP, j: int) -> None:
+        assert self._X is not None and self._Y is not None
+        s, mu = self._y_std[j], self._y_mean[j]
+        yj = (self._Y[:, j] - mu) / s
+        dyj = None if self._dY is None else self._dY[:, j] / s
+        nv = None if self._noise_var is None else self._noise_var[:, j] / s**2
+        gp.set_observations(self._X, yj, dX=self._dX, dy=dyj, dims=self.derivative_dim, noise_var=nv)
+
+    def _new_gp(self, kernel: Kernel) -> DerivativeGP:
+        noise = Parameter(self.noise, bounds=self.noise_bounds, fixed=self.noise_fixed)
+        dnoise = Parameter(self.derivative_noise, bounds=self.derivative_noise_bounds, fixed=self.derivative_noise_fixed)
+        return DerivativeGP(kernel, noise, dnoise, replication=self.replication)
+
+    def fit(
+        self,
+        X: np.ndarray,
+        Y: np.ndarray,
+        dY: np.ndarray | None = None,
+        dX: np.ndarray | None = None,
+        noise_var: np.ndarray | None = None,
+    ) -> "DerivativeGPPolicy":
+        """Fit on values Y (N, m) at X (N, d) and optional derivatives dY (Nd, m) of every output
+        with respect to input column ``derivative_dim`` at dX (Nd, d) (default: dX = X).
+
+        Args:
+            noise_var: optional per-sample noise variances of the values (N, m) or (N, 1),
+                original units, added to ``noise``.
+        """
+        t0 = time.perf_counter()
+        self._setup(X, Y, dY, dX, noise_var)
+        assert self._X is not None and self._Y is not None
+        rng = np.random.default_rng(self.seed)
+        self.gps, outputs = [], []
+        for j in range(self._Y.shape[1]):
+            gp = self._new_gp(self.kernel.copy())
+            self._set_gp_data(gp, j)
+            info: dict[str, Any] = {}
+            if self.optimize:
+                res = maximize(gp.objective, gp.parameters(), restarts=self.restarts, seed=rng, maxiter=self.maxiter)
+                info.update(res.to_dict())
+            else:
+                with torch.no_grad():
+                    info["lml"] = float(gp.log_marginal_likelihood())
+            gp.fit_posterior()
+            self.gps.append(gp)
+            assert gp.noise is not None
+            info.update(kernel=gp.base.to_spec(), noise=float(gp.noise.numpy()),
+                        derivative_noise=float(gp.derivative_noise.numpy()))
+            outputs.append(info)
+        g0 = self.gps[0]
+        assert g0.X is not None
+        self.fit_info = {
+            "N": int(self._X.shape[0]),
+            "N_derivative": 0 if self._dY is None else int(self._dY.shape[0]),
+            "derivative_dim": self.derivative_dim,
+            "n_unique": int(g0.replicates.n) if g0.replicates is not None else int(g0.X.shape[0]),
+            "replicated": g0.replicates is not None,
+            "optimized": self.optimize,
+            "lml": float(sum(o["lml"] for o in outputs)),
+            "outputs": outputs,
+            "fit_time_s": time.perf_counter() - t0,
+        }
+        return self
+
+    def log_marginal_likelihood(self) -> float:
+        """Sum over outputs of log p(y_j, dy_j | X, dX) (standardised units)."""
+        with torch.no_grad():
+            return float(sum(float(gp.log_marginal_likelihood()) for gp in self.gps))
+
+    # -------------------------------------------------------------- predict
+    def _predict(self, Xs: np.ndarray, order: int, full_cov: bool, noise_var: np.ndarray | None) -> Prediction:
+        if not self.gps:
+            raise RuntimeError("DerivativeGPPolicy.predict before fit")
+        Xs = _as_2d(Xs, "Xs")
+        if Xs.shape[1] != self.input_dim:
+            raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
+        ns, m = Xs.shape[0], len(self.gps)
+        extra = np.zeros((ns, m))
+        if noise_var is not None:
+            extra = np.broadcast_to(_as_2d(noise_var, "noise_var"), (ns, m)).astype(np.float64)
+        mean, lvar, nvar = np.empty((ns, m)), np.empty((ns, m)), np.empty((ns, m))
+        lcov = np.empty((m, ns, ns)) if full_cov else None
+        for j, gp in enumerate(self.gps):
+            s = self._y_std[j]
+            lp = gp.predict_at(Xs, order, full_cov=full_cov)
+            mean[:, j] = lp.mean * s + (self._y_mean[j] if order == VALUE else 0.0)
+            lvar[:, j] = lp.var * s**2
+            assert gp.noise is not None
+            hom = gp.noise if order == VALUE else gp.derivative_noise
+            nvar[:, j] = float(hom.numpy()) * s**2 + extra[:, j]
+            if lcov is not None and lp.cov is not None:
+                lcov[j] = lp.cov * s**2
+        cov = None
+        if lcov is not None:
+            cov = lcov.copy()
+            idx = np.arange(ns)
+            cov[:, idx, idx] += nvar.T
+        return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov)
+
+    def predict(self, Xs: np.ndarray, full_cov: bool = False, noise_var: np.ndarray | None = None) -> Prediction:
+        """Predictive distribution of the values at Xs (n*, d), original units (as ``GPPolicy``)."""
+        return self._predict(Xs, VALUE, full_cov, noise_var)
+
+    def predict_derivative(self, Xs: np.ndarray, dim: int | None = None, full_cov: bool = False) -> Prediction:
+        """Predictive distribution of dY/dx_dim at Xs (n*, d) (default ``dim``: ``derivative_dim``),
+        original units (output units per input unit), thesis (6.19)-(6.20).
+
+        ``mean`` is the derivative of the posterior mean; ``latent_var`` the variance of df/dx;
+        ``var`` adds the derivative noise (the variance of a new derivative observation).
+        """
+        dim = self.derivative_dim if dim is None else int(dim)
+        if not 0 <= dim < max(self.input_dim, 1):
+            raise ValueError(f"dim {dim} is not an input column (inputs have {self.input_dim})")
+        return self._predict(Xs, dim, full_cov, None)
+
+    def __call__(self, Xs: np.ndarray) -> np.ndarray:
+        """The predictive mean of the values (n*, m)."""
+        return self.predict(Xs).mean
+
+    # ----------------------------------------------------------- save/load
+    def to_spec(self) -> dict[str, Any]:
+        """The task-file mapping; after fit, with the learnt values of output 0."""
+        g = self.gps[0] if self.gps else None
+        return {
+            "type": self.type_name,
+            "kernel": (g.base if g else self.kernel).to_spec(),
+            "noise": float(g.noise.numpy()) if g and g.noise is not None else self.noise,
+            "derivative_noise": float(g.derivative_noise.numpy()) if g else self.derivative_noise,
+            "derivative_dim": self.derivative_dim,
+            "optimize": self.optimize,
+            "restarts": self.restarts,
+            "normalize_y": self.normalize_y,
+            "replication": self.replication,
+            "noise_fixed": self.noise_fixed,
+            "noise_bounds": list(self.noise_bounds or DEFAULT_BOUNDS),
+            "derivative_noise_fixed": self.derivative_noise_fixed,
+            "derivative_noise_bounds": list(self.derivative_noise_bounds or DEFAULT_BOUNDS),
+            "maxiter": self.maxiter,
+            "seed": self.seed,
+        }
+
+    def save(self, directory: str | Path) -> Path:
+        """Write ``policy.json`` and ``arrays.npz`` (no pickle) into ``directory``."""
+        from lfdkit.persist import write_policy
+
+        if not self.gps or self._X is None or self._Y is None:
+            raise RuntimeError("DerivativeGPPolicy.save before fit")
+        arrays: dict[str, np.ndarray] = {"X": self._X, "Y": self._Y, "y_mean": self._y_mean, "y_std": self._y_std}
+        if self._dY is not None and self._dX is not None:
+            arrays["dX"], arrays["dY"] = self._dX, self._dY
+        if self._noise_var is not None:
+            arrays["noise_var"] = self._noise_var
+        outputs = []
+        for j, gp in enumerate(self.gps):
+            assert gp.noise is not None
+            outputs.append({"kernel": gp.base.to_spec(), "noise": float(gp.noise.numpy()),
+                            "derivative_noise": float(gp.derivative_noise.numpy())})
+            arrays[f"raw_kernel_{j}"] = np.concatenate([p.get_raw() for _, p in gp.base.named_parameters()] or [np.zeros(0)])
+            arrays[f"raw_noise_{j}"] = gp.noise.get_raw()
+            arrays[f"raw_derivative_noise_{j}"] = gp.derivative_noise.get_raw()
+        meta = {
+            "policy": self.to_spec(),
+            "outputs": outputs,
+            "shapes": {"N": int(self._X.shape[0]), "N_derivative": 0 if self._dY is None else int(self._dY.shape[0]),
+                       "input_dim": self.input_dim, "output_dim": self.output_dim},
+            "fit_info": json.loads(json.dumps(self.fit_info, default=float)),
+        }
+        return write_policy(directory, meta, arrays)
+
+    def load_state(self, meta: dict[str, Any], arrays: dict[str, np.ndarray], build_kernel: Any) -> None:
+        """Restore a fitted state written by :meth:`save` (called by :func:`lfdkit.persist.load_policy`)."""
+        self._X = np.asarray(arrays["X"], dtype=np.float64)
+        self._Y = np.asarray(arrays["Y"], dtype=np.float64)
+        self._dX = np.asarray(arrays["dX"], dtype=np.float64) if "dX" in arrays else None
+        self._dY = np.asarray(arrays["dY"], dtype=np.float64) if "dY" in arrays else None
+        self._noise_var = np.asarray(arrays["noise_var"], dtype=np.float64) if "noise_var" in arrays else None
+        self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
+        self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)
+        self.gps = []
+        for j, out in enumerate(meta["outputs"]):
+            kernel = build_kernel(out["kernel"])
+            raw = np.asarray(arrays[f"raw_kernel_{j}"], dtype=np.float64)
+            i = 0
+            for _, p in kernel.named_parameters():
+                p.set_raw(raw[i:i + p.size])
+                i += p.size
+            gp = self._new_gp(kernel)
+            assert gp.noise is not None
+            gp.noise.set_raw(np.asarray(arrays[f"raw_noise_{j}"]))
+            gp.derivative_noise.set_raw(np.asarray(arrays[f"raw_derivative_noise_{j}"]))
+            self._set_gp_data(gp, j)
+            gp.fit_posterior()
+            self.gps.append(gp)
+        self.fit_info = dict(meta.get("fit_info", {}))
+
+    @classmethod
+    def load(cls, directory: str | Path) -> "DerivativeGPPolicy":
+        """Load a policy saved by :meth:`save` (through ``lfdkit.build``)."""
+        from lfdkit.persist import load_policy
+
+        policy = load_policy(directory)
+        if not isinstance(policy, cls):
+            raise TypeError(f"{directory} holds a {type(policy).__name__}, not a {cls.__name__}")
+        return policy

@@ -1,0 +1,85 @@
+"""Derivative GP policy: fit on positions and velocities, predict both, phase scaling, save/load."""
+
+import json
+
+import numpy as np
+import pytest
+
+import lfdkit
+from lfdkit.gp.kernels import SE
+from lfdkit.persist import load_policy
+from lfdkit.policies.derivative import DerivativeGPPolicy
+from lfdkit.policies.gp import GPPolicy
+
+# one demonstration of duration T = 2 s: positions (mm) and velocities (mm/s), as LASA ships them
+T = 2.0
+t = np.linspace(0.0, T, 41)
+s = t / T  # phase input
+pos = np.c_[30 * np.sin(np.pi * s), 10 * np.cos(2 * np.pi * s) + 5]
+vel_t = np.c_[30 * np.pi / T * np.cos(np.pi * s), -20 * np.pi / T * np.sin(2 * np.pi * s)]  # d/dt, mm/s
+vel_s = T * vel_t  # d/ds = T d/dt, mm per unit phase
+ss = np.linspace(0, 1, 23)[:, None]
+
+SPEC = {"type": "gp_derivative", "kernel": {"type": "se", "lengthscale": 0.3}, "restarts": 0}
+
+
+def test_positions_and_velocities_fit_and_predict_both():
+    pol = lfdkit.build("policy", SPEC)
+    assert isinstance(pol, DerivativeGPPolicy)
+    pol.fit(s[::8, None], pos[::8], dY=vel_s[::2], dX=s[::2, None])
+    assert pol.fit_info["N"] == 6 and pol.fit_info["N_derivative"] == 21
+    p, d = pol.predict(ss), pol.predict_derivative(ss)
+    assert p.mean.shape == d.mean.shape == d.var.shape == (23, 2)
+    truth = np.c_[30 * np.sin(np.pi * ss[:, 0]), 10 * np.cos(2 * np.pi * ss[:, 0]) + 5]
+    dtruth = T * np.c_[30 * np.pi / T * np.cos(np.pi * ss[:, 0]), -20 * np.pi / T * np.sin(2 * np.pi * ss[:, 0])]
+    assert np.abs(p.mean - truth).max() < 0.5  # mm
+    assert np.abs(d.mean - dtruth).max() < 2.0  # mm per unit phase
+    assert np.abs(d.mean / T - dtruth / T).max() < 1.0  # back to mm/s by dividing by T
+    assert np.all(d.var > 0) and np.all(d.latent_var <= d.var)
+    # values only, 6 points: far worse
+    ref = GPPolicy(SE(0.3), restarts=0).fit(s[::8, None], pos[::8])
+    assert np.abs(ref.predict(ss).mean - truth).max() > 5 * np.abs(p.mean - truth).max()
+    json.dumps(pol.fit_info)
+
+
+def test_derivative_prediction_is_derivative_of_the_mean_in_original_units():
+    pol = DerivativeGPPolicy(SE(0.3, 1.0), optimize=False).fit(s[::4, None], pos[::4], dY=vel_s[::5], dX=s[::5, None])
+    h = 1e-5
+    fd = (pol.predict(ss + h).mean - pol.predict(ss - h).mean) / (2 * h)
+    np.testing.assert_allclose(pol.predict_derivative(ss).mean, fd, rtol=1e-6, atol=1e-4)
+    # derivative observations reduce the derivative variance
+    plain = DerivativeGPPolicy(SE(0.3, 1.0), optimize=False).fit(s[::4, None], pos[::4])
+    assert np.all(pol.predict_derivative(ss).latent_var <= plain.predict_derivative(ss).latent_var + 1e-9)
+    assert pol.predict_derivative(ss).latent_var.mean() < 0.5 * plain.predict_derivative(ss).latent_var.mean()
+
+
+def test_derivative_dim_selects_the_input_column():
+    X = np.c_[s, np.full_like(s, 3.0)]  # phase plus a constant task parameter
+    pol = DerivativeGPPolicy(SE([0.3, 1.0]), derivative_dim=0, optimize=False).fit(X[::4], pos[::4], dY=vel_s[::4])
+    other = pol.predict_derivative(X[::4], dim=1)
+    assert other.mean.shape == (11, 2)
+    with pytest.raises(ValueError, match="derivative_dim"):
+        DerivativeGPPolicy(SE(), derivative_dim=2).fit(X, pos)
+    with pytest.raises(ValueError, match="dX given without dY"):
+        DerivativeGPPolicy(SE()).fit(X, pos, dX=X)
+    with pytest.raises(ValueError, match="columns"):
+        DerivativeGPPolicy(SE()).fit(X, pos, dY=vel_s[:, :1])
+
+
+def test_save_load_roundtrip_identical(tmp_path):
+    pol = lfdkit.build("policy", dict(SPEC, maxiter=20)).fit(
+        s[::4, None], pos[::4], dY=vel_s[::3], dX=s[::3, None], noise_var=np.full((11, 1), 1e-3)
+    )
+    pol.save(tmp_path / "p")
+    back = load_policy(tmp_path / "p")
+    assert isinstance(back, DerivativeGPPolicy) and DerivativeGPPolicy.load(tmp_path / "p").output_dim == 2
+    for fn in ("predict", "predict_derivative"):
+        a, b = getattr(pol, fn)(ss, full_cov=True), getattr(back, fn)(ss, full_cov=True)
+        for field in ("mean", "var", "cov"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    meta = json.loads((tmp_path / "p" / "policy.json").read_text())
+    assert meta["policy"]["type"] == "gp_derivative" and meta["shapes"]["N_derivative"] == 14
+    # values only also round-trips
+    v = DerivativeGPPolicy(SE(0.3), optimize=False).fit(s[:, None], pos)
+    v.save(tmp_path / "v")
+    np.testing.assert_array_equal(load_policy(tmp_path / "v").predict_derivative(ss).mean, v.predict_derivative(ss).mean)
