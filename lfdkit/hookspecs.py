@@ -67,7 +67,8 @@ def lfdkit_register_adaptations() -> list[type]:
 def lfdkit_register_interfaces() -> list[type]:
     """Return demonstration-source spec classes (kind ``interface``).
 
-    Built objects have ``load(rng) -> list[Demonstration]``.
+    Built objects have ``load(rng=None, base_dir=None) -> list[Demonstration]``; relative
+    paths are resolved against ``base_dir`` (the task file's folder).
     """
 
 

@@ -21,6 +21,7 @@ import numpy as np
 from lfdkit import __version__
 from lfdkit.data.demonstration import Dataset
 from lfdkit.errors import DataError, LfdkitError
+from lfdkit.inputs import InputSchema, Variable
 from lfdkit.report.progress import StageProgress
 from lfdkit.spec.task import TaskSpec
 
@@ -49,9 +50,15 @@ class RunContext:
     def levels(self) -> dict[str, list[str]]:
         return {v.name: list(v.levels) for v in self.task.inputs if v.levels}
 
+    @property
+    def schema(self) -> InputSchema:
+        """The typed inputs of the task (column layout of the design matrix)."""
+        return InputSchema([Variable(v.name, v.type, tuple(v.levels) if v.levels else None)
+                            for v in self.task.inputs])
+
     def design(self, data: Dataset) -> tuple[np.ndarray, np.ndarray]:
-        """``X (N, d)``, ``Y (N, m)`` of ``data`` for this task's inputs and outputs."""
-        return data.design(self.input_names, self.task.outputs, levels=self.levels)
+        """``X (N, D)``, ``Y (N, m)`` of ``data`` for this task's inputs and outputs."""
+        return data.design(self.schema.column_names(), self.task.outputs, levels=self.levels)
 
     def training_set(self, data: Dataset) -> Dataset:
         """``data`` as used for learning (resampled if the task says so)."""
@@ -66,6 +73,7 @@ class RunContext:
         X, Y = self.design(self.training_set(data))
         policy = self.new_policy(spec)
         policy.fit(X, Y)
+        policy.input_schema = self.schema
         return policy
 
     def call(self, fn: Any, /, **kwargs: Any) -> Any:
@@ -105,7 +113,7 @@ def _acquire(ctx: RunContext) -> None:
             raise DataError(f"demonstrations ({spec.type}): no demonstrations were loaded")
         for d in data:
             d.validate()
-        needed = ctx.input_names + list(ctx.task.outputs)
+        needed = ctx.schema.column_names() + list(ctx.task.outputs)
         for d in data:
             for name in needed:
                 if name not in ("t", "phase") and name not in d.channels and name not in d.attrs:
@@ -133,8 +141,19 @@ def _learn(ctx: RunContext) -> None:
         info = getattr(ctx.policy, "fit_info", None)
         if info:
             ctx.details["fit"] = _jsonable(info)
-        ctx.policy.save(ctx.out_dir / "policy")
+        save_policy(ctx.policy, ctx.out_dir / "policy")
         ctx.artifacts.append("policy/")
+
+
+INPUTS_FILE = "inputs.json"
+
+
+def save_policy(policy: Any, directory: Path) -> None:
+    """``policy.save(directory)`` plus its typed inputs (``inputs.json``) when it has them."""
+    policy.save(directory)
+    schema = getattr(policy, "input_schema", None)
+    if schema is not None:
+        (directory / INPUTS_FILE).write_text(json.dumps(schema.to_json(), indent=2) + "\n", encoding="utf-8")
 
 
 def _adapt(ctx: RunContext) -> None:

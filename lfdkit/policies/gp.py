@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from lfdkit.inputs import as_design
 import torch
 
 from lfdkit.gp.exact import ExactGP
@@ -212,7 +214,7 @@ class GPPolicy:
         """
         if not self.gps:
             raise RuntimeError("GPPolicy.predict before fit")
-        Xs = _as_2d(Xs, "Xs")
+        Xs = _as_2d(as_design(self, Xs), "Xs")  # a mapping name -> values uses the input schema
         if Xs.shape[1] != self.input_dim:
             raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
         ns, m = Xs.shape[0], len(self.gps)
