@@ -48,6 +48,7 @@ def log_marginal_likelihood(
     noise: torch.Tensor,
     replicates: Replicates | None = None,
     what: str = "K + noise",
+    grad: str = "trace",
 ) -> torch.Tensor:
     """log p(y | X, theta), thesis (3.61); with ``replicates``, computed on the n unique inputs (6.112).
 
@@ -57,18 +58,37 @@ def log_marginal_likelihood(
         y: (N,) training targets (zero prior mean; centre them first).
         noise: (N,) per-sample noise variances r_i > 0 (differentiable tensor).
         replicates: grouping of X from :func:`find_replicates`, or ``None`` for the O(N^3) path.
+        grad: how the gradient is formed. ``"trace"`` (default): thesis (3.62),
+            dL/dtheta = 1/2 tr((alpha alpha^T - Ky^-1) dKy/dtheta) (plus the terms of the
+            replicate statistics), with dKy/dtheta contracted by autograd in one backward pass
+            through the kernel; ``"autograd"``: backpropagate through the Cholesky factorisation.
+            Both give the same gradient; "trace" is about twice as fast for large matrices.
 
     Returns:
-        scalar tensor, differentiable with respect to the kernel hyperparameters and ``noise``.
+        scalar tensor whose value is the log marginal likelihood and whose gradient (by
+        ``torch.autograd``) is its gradient with respect to the kernel hyperparameters and
+        ``noise`` (first derivatives only).
     """
     X = as_tensor(X)
     y = torch.as_tensor(y, dtype=DTYPE).reshape(-1)
+    N = y.shape[0]
     Xu, red = _reduce(X, y, noise, replicates)
     Ky = kernel.K(Xu) + torch.diag(red.noise)
-    L = safe_cholesky(Ky, what=what)
-    alpha = cho_solve(L, red.y)
-    N = y.shape[0]
-    return -0.5 * (red.scatter + red.y @ alpha + logdet_from_cholesky(L) + red.const + N * LOG_2PI)
+    if grad == "autograd" or not torch.is_grad_enabled():
+        L = safe_cholesky(Ky, what=what)
+        alpha = cho_solve(L, red.y)
+        return -0.5 * (red.scatter + red.y @ alpha + logdet_from_cholesky(L) + red.const + N * LOG_2PI)
+    if grad != "trace":
+        raise ValueError(f"grad must be 'trace' or 'autograd', got {grad!r}")
+    with torch.no_grad():
+        L = safe_cholesky(Ky.detach(), what=what)
+        yb = red.y.detach()
+        alpha = cho_solve(L, yb)
+        value = -0.5 * (red.scatter.detach() + yb @ alpha + logdet_from_cholesky(L) + red.const.detach() + N * LOG_2PI)
+        G = torch.cholesky_inverse(L)
+        G.mul_(-0.5).add_(torch.outer(alpha, alpha), alpha=0.5)  # 1/2 (alpha alpha^T - Ky^-1), (3.62)
+    surrogate = -0.5 * (red.scatter + red.const) - alpha @ red.y + (G * Ky).sum()
+    return value + (surrogate - surrogate.detach())
 
 
 @dataclass

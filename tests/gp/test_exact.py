@@ -115,3 +115,21 @@ def test_functional_lml_needs_no_homoscedastic_noise():
     assert float(gp.log_marginal_likelihood().detach()) == pytest.approx(float(log_marginal_likelihood(SE(1.0), Xr, yr, nv).detach()), rel=1e-10)
     with pytest.raises(ValueError):
         ExactGP(SE(1.0), noise=None).set_data(Xr, yr)
+
+
+@pytest.mark.parametrize("replication", ["auto", "off"])
+def test_trace_gradient_equals_autograd_through_cholesky(replication):
+    Xr, yr = _replicated_data(seed=8)
+    nv = torch.as_tensor(np.random.default_rng(1).uniform(0.01, 0.2, Xr.shape[0]))
+    k = SE(0.8, 1.3)
+    noise = torch.tensor(0.05, dtype=torch.float64, requires_grad=True)
+    from lfdkit.gp.replication import find_replicates
+
+    rep = find_replicates(Xr) if replication == "auto" else None
+    out = []
+    for mode in ("trace", "autograd"):
+        v = log_marginal_likelihood(k, Xr, yr, noise + nv, rep, grad=mode)
+        g = torch.autograd.grad(v, [p.raw for p in k.parameters()] + [noise])
+        out.append((float(v.detach()), torch.stack([x.reshape(()) for x in g]).numpy()))
+    assert out[0][0] == pytest.approx(out[1][0], rel=1e-13)
+    np.testing.assert_allclose(out[0][1], out[1][1], rtol=1e-9)
