@@ -59,10 +59,7 @@ def make_plugin_manager(autoload: bool | None = None, trace: bool | None = None)
             raise
         pm.register(module, name=modname)
     if autoload if autoload is not None else os.environ.get("LFDKIT_DISABLE_PLUGIN_AUTOLOAD") != "1":
-        try:
-            pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
-        except Exception as exc:  # a broken third-party plugin is a user-facing error
-            raise PluginError(f"failed to load an lfdkit plugin from the entry points: {exc!r}") from exc
+        _load_entry_points(pm)
     try:
         pm.check_pending()
     except pluggy.PluginValidationError as exc:
@@ -70,9 +67,33 @@ def make_plugin_manager(autoload: bool | None = None, trace: bool | None = None)
     return pm
 
 
+#: id(plugin module) -> (distribution name, version), for plugins loaded from entry points.
+_DISTRIBUTIONS: dict[int, tuple[str, str]] = {}
+
+
+def _load_entry_points(pm: pluggy.PluginManager) -> None:
+    """Import and register every ``lfdkit`` entry point; a failure names the plugin and package."""
+    for ep in md.entry_points(group=ENTRY_POINT_GROUP):
+        if pm.get_plugin(ep.name) is not None or pm.is_blocked(ep.name):
+            continue
+        dist = ep.dist
+        package = f"{dist.metadata['name']} {dist.version}" if dist is not None else "an unknown package"
+        try:
+            module = ep.load()
+        except Exception as exc:  # a broken third-party plugin is a user-facing error
+            raise PluginError(
+                f"the lfdkit plugin {ep.name!r} ({ep.value}) of {package} failed to import: "
+                f"{type(exc).__name__}: {exc}; fix or uninstall that package, or set "
+                f"LFDKIT_DISABLE_PLUGIN_AUTOLOAD=1"
+            ) from exc
+        pm.register(module, name=ep.name)
+        if dist is not None:
+            _DISTRIBUTIONS[id(module)] = (dist.metadata["name"], dist.version)
+
+
 def _providers(pm: pluggy.PluginManager) -> dict[int, tuple[str, str]]:
     """id(plugin) -> (distribution name, version)."""
-    out: dict[int, tuple[str, str]] = {}
+    out = dict(_DISTRIBUTIONS)
     for plugin, dist in pm.list_plugin_distinfo():
         out[id(plugin)] = (dist.metadata["name"], dist.version)
     return out

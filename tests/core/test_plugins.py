@@ -171,3 +171,19 @@ def test_third_party_type_unknown_without_plugin(task_file: Path) -> None:
     res = lfdkit_cli("validate", str(task_file), env={"LFDKIT_DISABLE_PLUGIN_AUTOLOAD": "1"})
     assert res.returncode == 1
     assert "unknown kernel type 'cauchy'" in res.stdout and "Traceback" not in res.stdout + res.stderr
+
+
+def test_broken_plugin_named_in_error(tmp_path: Path) -> None:
+    pkg = tmp_path / "src"
+    (pkg / "lfdkit_broken").mkdir(parents=True)
+    (pkg / "lfdkit_broken" / "__init__.py").write_text("import does_not_exist_anywhere\n")
+    (pkg / "pyproject.toml").write_text(
+        PYPROJECT.replace("lfdkit-cauchy", "lfdkit-broken").replace('cauchy = "lfdkit_cauchy"', 'broken = "lfdkit_broken"')
+    )
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
+                    "--target", str(target), str(pkg)], check=True, capture_output=True)
+    res = lfdkit_cli("plugins", pythonpath=target)
+    assert res.returncode == 2
+    assert "'broken'" in res.stderr and "lfdkit-broken 0.3.1" in res.stderr and "does_not_exist_anywhere" in res.stderr
+    assert "Traceback" not in res.stderr
