@@ -29,17 +29,18 @@ from lfdkit.gp.derivatives import VALUE, DerivativeGP
 from lfdkit.gp.kernels.base import Kernel
 from lfdkit.gp.optimize import maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
+from lfdkit.inputs import as_design
 from lfdkit.policies.gp import Prediction
 
 
-def _as_2d(a: np.ndarray, name: str, cols: int | None = None) -> np.ndarray:
+def _as_2d(a: np.ndarray, name: str, cols: int | None = None, allow_nan: bool = False) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)
     if a.ndim == 1:
         a = a[:, None]
     if a.ndim != 2:
         raise ValueError(f"{name} must have shape (N, k), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} has non-finite values")
+    if np.any(np.isinf(a) if allow_nan else ~np.isfinite(a)):
+        raise ValueError(f"{name} has non-finite values" + (" (NaN marks a missing derivative)" if allow_nan else ""))
     if cols is not None and a.shape[1] != cols:
         raise ValueError(f"{name} must have {cols} columns, got {a.shape[1]}")
     return a
@@ -131,7 +132,7 @@ class DerivativeGPPolicy:
         if self.derivative_dim >= d:
             raise ValueError(f"derivative_dim {self.derivative_dim} is not an input column (inputs have {d})")
         if dY is not None:
-            dY = _as_2d(dY, "dY", cols=m)
+            dY = _as_2d(dY, "dY", cols=m, allow_nan=True)
             dX = X if dX is None else _as_2d(dX, "dX", cols=d)
             if dX.shape[0] != dY.shape[0]:
                 raise ValueError(f"dX has {dX.shape[0]} rows but dY has {dY.shape[0]}")
@@ -154,9 +155,13 @@ class DerivativeGPPolicy:
         assert self._X is not None and self._Y is not None
         s, mu = self._y_std[j], self._y_mean[j]
         yj = (self._Y[:, j] - mu) / s
-        dyj = None if self._dY is None else self._dY[:, j] / s
+        dXj, dyj = None, None
+        if self._dY is not None and self._dX is not None:
+            keep = np.isfinite(self._dY[:, j])  # NaN: no derivative of output j there
+            if keep.any():
+                dXj, dyj = self._dX[keep], self._dY[keep, j] / s
         nv = None if self._noise_var is None else self._noise_var[:, j] / s**2
-        gp.set_observations(self._X, yj, dX=self._dX, dy=dyj, dims=self.derivative_dim, noise_var=nv)
+        gp.set_observations(self._X, yj, dX=dXj, dy=dyj, dims=self.derivative_dim, noise_var=nv)
 
     def _new_gp(self, kernel: Kernel) -> DerivativeGP:
         noise = Parameter(self.noise, bounds=self.noise_bounds, fixed=self.noise_fixed)
@@ -170,15 +175,24 @@ class DerivativeGPPolicy:
         dY: np.ndarray | None = None,
         dX: np.ndarray | None = None,
         noise_var: np.ndarray | None = None,
+        derivative_dim: int | None = None,
     ) -> "DerivativeGPPolicy":
         """Fit on values Y (N, m) at X (N, d) and optional derivatives dY (Nd, m) of every output
         with respect to input column ``derivative_dim`` at dX (Nd, d) (default: dX = X).
 
         Args:
+            dY: derivatives in output units per unit of that input column; NaN where an output
+                has no derivative observation (e.g. an output without a velocity channel).
             noise_var: optional per-sample noise variances of the values (N, m) or (N, 1),
                 original units, added to ``noise``.
+            derivative_dim: overrides the policy's ``derivative_dim`` (e.g. set by the pipeline
+                from the column of the task input the derivatives refer to); saved with it.
         """
         t0 = time.perf_counter()
+        if derivative_dim is not None:
+            if int(derivative_dim) < 0:
+                raise ValueError("derivative_dim must be an input column >= 0")
+            self.derivative_dim = int(derivative_dim)
         self._setup(X, Y, dY, dX, noise_var)
         assert self._X is not None and self._Y is not None
         rng = np.random.default_rng(self.seed)
@@ -203,7 +217,7 @@ class DerivativeGPPolicy:
         assert g0.X is not None
         self.fit_info = {
             "N": int(self._X.shape[0]),
-            "N_derivative": 0 if self._dY is None else int(self._dY.shape[0]),
+            "N_derivative": 0 if self._dY is None else int(np.isfinite(self._dY).any(axis=1).sum()),
             "derivative_dim": self.derivative_dim,
             "n_unique": int(g0.replicates.n) if g0.replicates is not None else int(g0.X.shape[0]),
             "replicated": g0.replicates is not None,
@@ -223,7 +237,7 @@ class DerivativeGPPolicy:
     def _predict(self, Xs: np.ndarray, order: int, full_cov: bool, noise_var: np.ndarray | None) -> Prediction:
         if not self.gps:
             raise RuntimeError("DerivativeGPPolicy.predict before fit")
-        Xs = _as_2d(Xs, "Xs")
+        Xs = _as_2d(as_design(self, Xs), "Xs")  # a mapping name -> values uses the input schema
         if Xs.shape[1] != self.input_dim:
             raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
         ns, m = Xs.shape[0], len(self.gps)

@@ -25,6 +25,7 @@ from lfdkit.gp.kernels.base import Kernel
 from lfdkit.gp.multioutput import LMCGP, LMCKernel, init_from_data
 from lfdkit.gp.optimize import maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
+from lfdkit.inputs import as_design
 from lfdkit.policies.gp import Prediction
 
 
@@ -264,7 +265,7 @@ class LMCPolicy:
         """
         if self.gp is None:
             raise RuntimeError("LMCPolicy.predict before fit")
-        Xs = _as_2d(Xs, "Xs")
+        Xs = _as_2d(as_design(self, Xs), "Xs")  # a mapping name -> values uses the input schema
         if Xs.shape[1] != self.input_dim:
             raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
         ns, m = Xs.shape[0], self.output_dim

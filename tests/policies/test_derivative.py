@@ -83,3 +83,18 @@ def test_save_load_roundtrip_identical(tmp_path):
     v = DerivativeGPPolicy(SE(0.3), optimize=False).fit(s[:, None], pos)
     v.save(tmp_path / "v")
     np.testing.assert_array_equal(load_policy(tmp_path / "v").predict_derivative(ss).mean, v.predict_derivative(ss).mean)
+
+
+def test_missing_derivatives_dim_override_and_mapping_inputs():
+    from lfdkit.inputs import InputSchema, Variable
+
+    X = np.c_[np.full_like(s, 3.0), s]  # the phase is column 1 here
+    dY = vel_s.copy()
+    dY[:, 1] = np.nan  # output 1 has no derivative channel
+    pol = DerivativeGPPolicy(SE([1.0, 0.3]), optimize=False).fit(X[::8], pos[::8], dY=dY[::2], dX=X[::2], derivative_dim=1)
+    assert pol.derivative_dim == 1 and pol.to_spec()["derivative_dim"] == 1
+    assert pol.gps[0].X.shape[0] == 6 + 21 and pol.gps[1].X.shape[0] == 6
+    pol.input_schema = InputSchema([Variable("size"), Variable("phase")])
+    a = pol.predict_derivative({"size": 3.0, "phase": ss[:, 0]})
+    np.testing.assert_array_equal(a.mean, pol.predict_derivative(np.c_[np.full(23, 3.0), ss]).mean)
+    assert a.latent_var[:, 0].mean() < a.latent_var[:, 1].mean()
