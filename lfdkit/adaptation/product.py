@@ -1,0 +1,78 @@
+"""Combination of policies (thesis 6.4.2, 6.91-6.96): the product of M policies' predictives.
+
+Each policy ``pi_i`` encodes a set of task constraints; assuming them independent, the combined
+policy is ``prod_i N(mu_i*, Sigma_i*)`` (6.93), a Gaussian with precision the sum of the
+precisions and mean the precision-weighted mean (6.94-6.96): where one policy is certain and the
+others are not, the product follows it.
+
+``joint=False`` (default) multiplies each query point's marginal distributions (the result does
+not depend on which other points are queried); ``joint=True`` multiplies the full predictive
+distributions over the query set (``predict`` then needs ``full_cov`` from every policy).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+
+from lfdkit.adaptation.gaussian import gaussian_product
+from lfdkit.policies.gp import Prediction
+
+
+class PolicyProduct:
+    """The product operator; ``apply(p1, p2, ...)`` returns a :class:`ProductPolicy`.
+
+    Args:
+        joint: multiply the joint predictive distributions over the query set (see module).
+    """
+
+    def __init__(self, joint: bool = False):
+        self.joint = bool(joint)
+
+    def apply(self, policy: Any, *others: Any) -> "ProductPolicy":
+        """A new policy combining ``policy`` and ``others`` (deep copies; none is modified)."""
+        policies = [policy, *others]
+        if len(policies) == 1 and isinstance(policy, (list, tuple)):
+            policies = list(policy)
+        if len(policies) < 1:
+            raise ValueError("product needs at least one policy")
+        return ProductPolicy([copy.deepcopy(p) for p in policies], joint=self.joint)
+
+
+class ProductPolicy:
+    """The combined policy (6.94-6.96). ``predict(Xs, full_cov=False) -> Prediction``."""
+
+    def __init__(self, policies: list[Any], joint: bool = False):
+        self.policies = policies
+        self.joint = joint
+
+    @property
+    def is_fitted(self) -> bool:
+        return True
+
+    def predict(self, Xs: Any, full_cov: bool = False) -> Prediction:
+        Xs = np.asarray(Xs, dtype=np.float64)
+        Xs = Xs[:, None] if Xs.ndim == 1 else Xs
+        preds = [p.predict(Xs, full_cov=self.joint) for p in self.policies]
+        n, m = preds[0].mean.shape
+        mean = np.empty((n, m))
+        var = np.empty((n, m))
+        cov = np.empty((m, n, n)) if full_cov else None
+        for j in range(m):
+            if self.joint:
+                mu, S = gaussian_product([p.mean[:, j] for p in preds], [p.cov[j] for p in preds])
+                var[:, j] = np.clip(np.diag(S), 0.0, None)
+            else:
+                mu, S = gaussian_product([p.mean[:, j] for p in preds], [p.var[:, j] for p in preds])
+                var[:, j] = S
+                S = np.diag(S)
+            mean[:, j] = mu
+            if cov is not None:
+                cov[j] = S
+        return Prediction(mean=mean, var=var, latent_var=var.copy(), noise_var=np.zeros_like(var),
+                          cov=cov, latent_cov=None if cov is None else cov.copy())
+
+    def __call__(self, Xs: Any) -> np.ndarray:
+        return self.predict(Xs).mean

@@ -1,0 +1,128 @@
+"""Via-point constraints (thesis 6.4.1, 6.77-6.90): a new policy through given points.
+
+A via-point ``(x_v, y_v)`` with variance ``sigma_v^2`` asks the policy to give ``y_v`` at ``x_v``
+with that precision (6.80); a set of them is the constraint distribution ``N(y_v, Sigma_v)`` with
+``Sigma_v = k_v(X_v, X_v)``, ``k_v(x, x') = sigma_v(x) sigma_v(x') c(x, x')`` (6.81, 6.85). The
+adapted policy is the normalised product of the policy's predictive distribution with the
+constraint (6.79, 6.87-6.89). Because the product is taken over the *joint* predictive of the
+query inputs and the via-point inputs, it is computed exactly as Gaussian conditioning
+(:func:`lfdkit.adaptation.gaussian.condition`): the constraint moves the policy at the via-points
+and, through the policy's covariance (the correlation of the mean and, with an SE task-noise
+correlation, of the task uncertainty), everywhere nearby. Nothing is refitted.
+
+``sigma_v`` is given per point (one value, or one per output), or as a smooth variance profile
+``sigma_v^2(x)`` (log-linear interpolation over input column 0, evaluated at the via-points),
+which the thesis recommends so that the adapted mean has no peaks. An output of a via-point
+given as NaN is left unconstrained (constrain x and z but not theta, say).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any, Sequence
+
+import numpy as np
+
+from lfdkit.adaptation.gaussian import condition
+from lfdkit.policies.gp import Prediction
+from lfdkit.uncertainty.correlation import WhiteCorrelation
+
+
+def _as_2d(a: Any, name: str) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[:, None]
+    if a.ndim != 2:
+        raise ValueError(f"{name} must have shape (M, k), got {a.shape}")
+    return a
+
+
+class ViaPoints:
+    """The via-point operator; :meth:`apply` returns a :class:`ViaPointPolicy`.
+
+    Args:
+        inputs: (M, d) via-point inputs ``X_v`` (a 1-D array is one column).
+        outputs: (M, m) desired outputs ``y_v``; NaN leaves an output unconstrained.
+        variance: ``sigma_v^2``: a float, (M,) or (M, m) (output units squared). Ignored where
+            ``profile`` is given.
+        profile: optional smooth variance profile ``(x (P,), variance (P,))`` over input column 0.
+        correlation: ``c(x, x')`` between via-points (default white, 6.44; SE 6.45 couples them).
+    """
+
+    def __init__(self, inputs: Any, outputs: Any, variance: Any = 1e-6,
+                 profile: tuple[Sequence[float], Sequence[float]] | None = None, correlation: Any = None):
+        self.inputs = _as_2d(inputs, "inputs")
+        self.outputs = _as_2d(outputs, "outputs")
+        M, m = self.outputs.shape
+        if self.inputs.shape[0] != M:
+            raise ValueError(f"{self.inputs.shape[0]} via-point inputs but {M} outputs")
+        if profile is not None:
+            px, pv = (np.asarray(a, dtype=np.float64) for a in profile)
+            if px.ndim != 1 or px.shape != pv.shape or np.any(pv <= 0) or np.any(np.diff(px) <= 0):
+                raise ValueError("profile must be (x increasing, variance > 0) of equal length")
+            var = np.exp(np.interp(self.inputs[:, 0], px, np.log(pv)))[:, None] * np.ones((1, m))
+        else:
+            var = np.broadcast_to(np.asarray(variance, dtype=np.float64).reshape(
+                (M, -1) if np.ndim(variance) == 1 else np.shape(variance) or (1, 1)), (M, m)).copy()
+        if np.any(~np.isfinite(var)) or np.any(var <= 0):
+            raise ValueError("via-point variances must be finite and > 0")
+        self.variance = var
+        self.correlation = correlation if correlation is not None else WhiteCorrelation()
+
+    def apply(self, policy: Any) -> "ViaPointPolicy":
+        """A new policy: ``policy`` (deep-copied, untouched) times the via-point constraint."""
+        return ViaPointPolicy(copy.deepcopy(policy), self)
+
+    def constraint_cov(self, j: int, rows: np.ndarray) -> np.ndarray:
+        """``Sigma_v`` (k, k) of output ``j`` for the via-points ``rows`` (6.85)."""
+        sd = np.sqrt(self.variance[rows, j])
+        return sd[:, None] * sd[None, :] * self.correlation(self.inputs[rows], self.inputs[rows])
+
+
+class ViaPointPolicy:
+    """A policy adapted through via-points (returned by :meth:`ViaPoints.apply`).
+
+    ``predict(Xs, full_cov=False)`` gives a :class:`~lfdkit.policies.gp.Prediction` whose
+    ``var``/``cov`` is the adapted predictive (co)variance; after conditioning on the policy
+    value the split into latent and task uncertainty no longer applies, so ``latent_var`` holds
+    the same values and ``noise_var`` zeros. Can itself be adapted again.
+    """
+
+    def __init__(self, base: Any, via: ViaPoints):
+        self.base = base
+        self.via = via
+
+    @property
+    def is_fitted(self) -> bool:
+        return True
+
+    @property
+    def input_dim(self) -> int:
+        return self.via.inputs.shape[1]
+
+    @property
+    def output_dim(self) -> int:
+        return self.via.outputs.shape[1]
+
+    def predict(self, Xs: Any, full_cov: bool = False) -> Prediction:
+        Xs = _as_2d(Xs, "Xs")
+        n = Xs.shape[0]
+        v = self.via
+        joint = self.base.predict(np.vstack([Xs, v.inputs]), full_cov=True)
+        m = joint.mean.shape[1]
+        mean = np.empty((n, m))
+        var = np.empty((n, m))
+        cov = np.empty((m, n, n)) if full_cov else None
+        for j in range(m):
+            rows = np.flatnonzero(np.isfinite(v.outputs[:, j]))
+            mu_j, S_j = condition(joint.mean[:, j], joint.cov[j], n + rows, v.outputs[rows, j],
+                                  v.constraint_cov(j, rows))
+            mean[:, j] = mu_j[:n]
+            var[:, j] = np.clip(np.diag(S_j)[:n], 0.0, None)
+            if cov is not None:
+                cov[j] = S_j[:n, :n]
+        return Prediction(mean=mean, var=var, latent_var=var.copy(), noise_var=np.zeros_like(var),
+                          cov=cov, latent_cov=None if cov is None else cov.copy())
+
+    def __call__(self, Xs: Any) -> np.ndarray:
+        return self.predict(Xs).mean

@@ -1,0 +1,500 @@
+"""Most-likely heteroscedastic GP policy (thesis 6.2.1, Algorithm 4), with correlated noise.
+
+Model (6.34)-(6.45): ``y = f(x) + r(x)``, ``f ~ GP(0, k)``, ``r ~ GP(0, k_r)`` independent, with
+``k_r(x, x') = sigma_r(x) sigma_r(x') c(x, x')`` and ``z(x) = log sigma_r^2(x) ~ GP(m_z, k_z)``.
+The policy is ``pi = f + r`` (6.40): its predictive covariance (6.41)-(6.42) is
+``k** + k_r** - k*^T (K + K_r)^-1 k*``, i.e. the latent uncertainty of the mean plus the task
+uncertainty. :meth:`HeteroscedasticGPPolicy.predict` returns both parts separately.
+
+Fitting (Algorithm 4), per output, on the unique inputs ``x_i`` (``a_i`` replicates each):
+
+1. a standard (homoscedastic) GP gives the predictive ``mu, Sigma`` at the training inputs;
+2. the empirical log-variance (6.54), with the squared residual averaged over the replicates of
+   each input before the logarithm: ``v_i = 1/2 (mean_j (y_ij - mu_i)^2 + Sigma_ii)``;
+   ``z_i = log v_i - b(nu_i)`` removes the bias of a logarithm of a noisy variance estimate
+   (``bias_correction``; see :func:`log_variance_moments`), with ``nu_i = max(a_i - 1, 1)``;
+3. a GP on ``z`` (constant prior mean ``mean(z)``, kernel ``k_z`` fitted by maximum likelihood,
+   known noise variances ``Var(log v_i)``) gives ``mu_z, Sigma_z``; ``sigma_r^2 = exp(mu_z +
+   Sigma_z / 2)``, the log-normal mean (6.56);
+4. the heteroscedastic GP on the data with ``K_r = sigma_r sigma_r^T * c`` (white ``c``: the
+   per-sample noise vector on the replication path of :class:`~lfdkit.policies.gp.GPPolicy`;
+   SE ``c``: an exact GP with the full ``O(N^3)`` noise matrix, correlated within each
+   demonstration; its kernel hyperparameters are fitted in the first iteration only);
+5. repeat from 2 until the RMS change of the predictive mean at the training inputs is below
+   ``tol_mean`` (relative to each output's std) and the RMS relative change of the predictive
+   standard deviation below ``tol_cov``, or ``max_iter`` iterations.
+
+The textbook version (``bias_correction=False``: ``z = log v`` with a learnt homoscedastic noise
+on z, no replicate averaging) underestimates the noise: ``E[log chi^2_1] = log 1 - 1.27``.
+
+Predictive distribution: ``"gaussian"`` — ``N(mu*, latent_var + sigma_r^2)`` (6.41);
+``"student_t"`` — the task uncertainty ``sigma_r^2(x*)`` is itself estimated from a few
+demonstrations, so ``r`` is a scale mixture: with ``sigma_r^2 ~ InvGamma(alpha, beta)`` matched to
+the log-variance estimate (``E[log sigma^2] = mu_z``, ``Var[log sigma^2] = s_z^2``) the marginal of
+``r`` is Student-t with ``2 alpha`` degrees of freedom and scale^2 ``beta / alpha``; ``s_z^2`` is
+the z-GP's posterior variance plus the sampling variance of the log-variance estimate at the
+nearest replicated input (``Var log(chi^2_nu / nu)``, ``nu = a - 1``), unless ``dof`` fixes the
+degrees of freedom. The prediction carries ``dof`` and ``scale`` and evaluates ``logpdf`` /
+``interval`` exactly; ``var`` stays the Gaussian (6.41) variance.
+
+Units: as :class:`~lfdkit.policies.gp.GPPolicy` (``normalize_y``); ``sigma_r^2`` is in output
+units squared.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import scipy.special as sp
+import scipy.stats as st
+import torch
+
+from lfdkit.gp.exact import ExactGP
+from lfdkit.gp.linalg import cho_solve, logdet_from_cholesky, safe_cholesky, tri_solve
+from lfdkit.gp.optimize import maximize
+from lfdkit.gp.params import DTYPE, Parameter
+from lfdkit.gp.replication import find_replicates
+from lfdkit.policies.gp import GPPolicy, Prediction
+from lfdkit.uncertainty.correlation import WhiteCorrelation
+
+LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+# ---------------------------------------------------------------------------- statistics
+@lru_cache(maxsize=256)
+def log_variance_moments(nu: float) -> tuple[float, float]:
+    """Mean and variance of ``log(1/2 (chi^2_nu / nu + 1))``, the log of estimate (6.54).
+
+    At the fixed point of Algorithm 4 the predictive variance in (6.54) is about ``sigma_r^2`` and
+    the replicate-averaged squared residual about ``sigma_r^2 chi^2_nu / nu``; so
+    ``log v - mean`` is an unbiased estimate of ``log sigma_r^2`` with the returned variance.
+    """
+    dist = st.chi2(nu)
+    g = lambda x: np.log(0.5 * (x / nu + 1.0))  # noqa: E731
+    m = float(dist.expect(g, epsabs=1e-10, limit=200))
+    v = float(dist.expect(lambda x: (g(x) - m) ** 2, epsabs=1e-10, limit=200))
+    return m, v
+
+
+def inverse_trigamma(y: np.ndarray) -> np.ndarray:
+    """``alpha`` with ``polygamma(1, alpha) = y`` (y > 0): Newton's method on ``log alpha``."""
+    y = np.asarray(y, dtype=np.float64)
+    a = np.where(y > 2.0, 1.0 / np.sqrt(np.maximum(y - np.pi ** 2 / 6, 1e-3)), 1.0 / y + 0.5)
+    u = np.log(a)
+    for _ in range(50):
+        a = np.exp(u)
+        step = (sp.polygamma(1, a) - y) / (sp.polygamma(2, a) * a)
+        u = u - np.clip(step, -1.0, 1.0)
+    return np.exp(u)
+
+
+# ---------------------------------------------------------------------------- prediction
+@dataclass
+class HeteroscedasticPrediction(Prediction):
+    """Predictive distribution of a heteroscedastic policy at n* inputs, m outputs.
+
+    In addition to :class:`~lfdkit.policies.gp.Prediction` (``mean``, ``var`` = ``latent_var`` +
+    ``noise_var``, ``cov`` ...; here ``noise_var`` is the task uncertainty sigma_r^2 (6.56) plus
+    the fixed nugget):
+
+    Attributes:
+        task_var: (n*, m) task uncertainty sigma_r^2(x*) (log-normal mean, 6.56).
+        log_task_var: (n*, m) mean of log sigma_r^2(x*), ``mu_z``.
+        log_task_var_var: (n*, m) variance of log sigma_r^2(x*) used for the Student-t.
+        dof: (n*, m) Student-t degrees of freedom, or ``None`` for the Gaussian predictive.
+        scale: (n*, m) Student-t scale (std of the Gaussian part when ``dof`` is None).
+    """
+
+    task_var: np.ndarray | None = None
+    log_task_var: np.ndarray | None = None
+    log_task_var_var: np.ndarray | None = None
+    dof: np.ndarray | None = None
+    scale: np.ndarray | None = None
+
+    def logpdf(self, Y: np.ndarray) -> np.ndarray:
+        """(n*, m) log predictive density of observations Y (n*, m) (t or Gaussian, per point)."""
+        Y = np.asarray(Y, dtype=np.float64).reshape(self.mean.shape)
+        if self.dof is None:
+            return st.norm.logpdf(Y, self.mean, np.sqrt(self.var))
+        return st.t.logpdf(Y, self.dof, loc=self.mean, scale=self.scale)
+
+    def interval(self, level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
+        """Central predictive interval (lower, upper), each (n*, m)."""
+        q = 0.5 + level / 2
+        half = (st.norm.ppf(q) * np.sqrt(self.var) if self.dof is None
+                else st.t.ppf(q, self.dof) * self.scale)
+        return self.mean - half, self.mean + half
+
+
+# ---------------------------------------------------------------------------- model
+class MostLikelyHeteroscedastic:
+    """Configuration of the most-likely heteroscedastic GP (Algorithm 4); makes the policy.
+
+    Args:
+        correlation: ``c(x, x')``: :class:`WhiteCorrelation` (default) or :class:`SECorrelation`.
+        kernel: kernel ``k_z`` of the log-variance GP (default: SE, lengthscale 0.2, variance 1,
+            hyperparameters fitted).
+        max_iter: maximum number of iterations of the loop (>= 1).
+        tol_mean: tolerance on the RMS change of the mean (relative to the output std).
+        tol_cov: tolerance on the RMS relative change of the predictive standard deviation.
+        bias_correction: replicate-averaged, bias-corrected log-variance (see the module);
+            ``False``: the textbook estimate.
+        predictive: ``"student_t"`` or ``"gaussian"``.
+        dof: fixed Student-t degrees of freedom (``None``: from the log-variance uncertainty).
+        nugget: fixed homoscedastic noise variance added to ``k_r`` (standardised units).
+        z_restarts: optimiser restarts of the log-variance GP.
+    """
+
+    def __init__(self, correlation: Any = None, kernel: Any = None, max_iter: int = 10,
+                 tol_mean: float = 1e-3, tol_cov: float = 1e-2, bias_correction: bool = True,
+                 predictive: str = "student_t", dof: float | None = None, nugget: float = 1e-6,
+                 z_restarts: int = 1):
+        if predictive not in ("student_t", "gaussian"):
+            raise ValueError(f"predictive must be 'student_t' or 'gaussian', got {predictive!r}")
+        if int(max_iter) < 1:
+            raise ValueError("max_iter must be >= 1")
+        self.correlation = correlation if correlation is not None else WhiteCorrelation()
+        self.kernel = kernel
+        self.max_iter = int(max_iter)
+        self.tol_mean = float(tol_mean)
+        self.tol_cov = float(tol_cov)
+        self.bias_correction = bool(bias_correction)
+        self.predictive = predictive
+        self.dof = None if dof is None else float(dof)
+        self.nugget = float(nugget)
+        self.z_restarts = int(z_restarts)
+
+    def z_kernel(self) -> Any:
+        if self.kernel is not None:
+            return self.kernel.copy()
+        from lfdkit.gp.kernels.stationary import SE
+
+        return SE(lengthscale=0.2, variance=1.0)
+
+    def make_policy(self, base: GPPolicy) -> "HeteroscedasticGPPolicy":
+        return HeteroscedasticGPPolicy(base, self)
+
+    def to_spec(self) -> dict:
+        return {"type": "heteroscedastic", "correlation": self.correlation.to_spec(),
+                "max_iter": self.max_iter, "tol_mean": self.tol_mean, "tol_cov": self.tol_cov,
+                "bias_correction": self.bias_correction, "predictive": self.predictive,
+                "dof": self.dof, "nugget": self.nugget}
+
+
+def _default_groups(X: np.ndarray) -> np.ndarray:
+    """Demonstration index per row: a new demonstration starts where input column 0 decreases."""
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(X[:, 0]) < 0) + 1])
+    g = np.zeros(X.shape[0], dtype=np.int64)
+    g[starts[1:]] = 1
+    return np.cumsum(g)
+
+
+class _CorrelatedGP:
+    """Exact GP of one standardised output with a full task-noise matrix K_r (+ nugget)."""
+
+    def __init__(self, kernel: Any, nugget: float):
+        self.kernel = kernel
+        self.nugget = nugget
+
+    def fit(self, X: np.ndarray, y: np.ndarray, Kr: np.ndarray, optimize: bool, restarts: int,
+            rng: np.random.Generator, maxiter: int) -> dict:
+        Xt = torch.as_tensor(X, dtype=DTYPE)
+        yt = torch.as_tensor(y, dtype=DTYPE)
+        R = torch.as_tensor(Kr, dtype=DTYPE) + self.nugget * torch.eye(X.shape[0], dtype=DTYPE)
+        N = X.shape[0]
+
+        def objective() -> torch.Tensor:
+            L = safe_cholesky(self.kernel.K(Xt) + R, what="K + K_r")
+            a = cho_solve(L, yt)
+            return -0.5 * (yt @ a + logdet_from_cholesky(L) + N * LOG_2PI) + self.kernel.log_prior()
+
+        info: dict = {}
+        if optimize:
+            info = maximize(objective, self.kernel.parameters(), restarts=restarts, seed=rng,
+                            maxiter=maxiter).to_dict()
+        with torch.no_grad():
+            self.X = Xt
+            self.L = safe_cholesky(self.kernel.K(Xt) + R, what="K + K_r")
+            self.alpha = cho_solve(self.L, yt)
+            info["lml"] = float(objective())
+        return info
+
+    def predict(self, Xs: np.ndarray, full_cov: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        with torch.no_grad():
+            Xs_t = torch.as_tensor(Xs, dtype=DTYPE)
+            Ks = self.kernel.K(self.X, Xs_t)
+            mean = (Ks.T @ self.alpha).numpy()
+            V = tri_solve(self.L, Ks)
+            if full_cov:
+                cov = (self.kernel.K(Xs_t) - V.T @ V).numpy()
+                return mean, np.clip(np.diagonal(cov), 0.0, None).copy(), cov
+            var = (self.kernel.Kdiag(Xs_t) - (V * V).sum(0)).clamp_min(0.0).numpy()
+            return mean, var, None
+
+
+class HeteroscedasticGPPolicy:
+    """GP policy whose task uncertainty sigma_r^2(x) is learnt by Algorithm 4.
+
+    Args:
+        base: the (unfitted) :class:`GPPolicy` giving the kernel of f and the fit settings
+            (``optimize``, ``restarts``, ``normalize_y``, ``replication``, ``seed``, ``maxiter``).
+        model: the :class:`MostLikelyHeteroscedastic` configuration.
+
+    ``fit(X, Y, groups=None)``; ``predict(Xs, full_cov=False)`` -> :class:`HeteroscedasticPrediction`;
+    ``noise_sd(Xs)`` -> (n*, m) learnt sigma_r; ``policy(Xs)`` -> mean. ``fit_info`` records the
+    iterations and the convergence of each.
+    """
+
+    type_name = "gp"
+
+    def __init__(self, base: GPPolicy, model: MostLikelyHeteroscedastic):
+        self.base = base
+        self.model = model
+        self.fit_info: dict[str, Any] = {}
+        self._fitted = False
+
+    # ------------------------------------------------------------------ helpers
+    def _gp_policy(self, noise: float, noise_fixed: bool, kernel: Any = None, restarts: int | None = None) -> GPPolicy:
+        b = self.base
+        return GPPolicy(kernel=(kernel or b.kernel).copy(), noise=noise, optimize=b.optimize,
+                        restarts=b.restarts if restarts is None else restarts,
+                        normalize_y=b.normalize_y, replication=b.replication, seed=b.seed,
+                        maxiter=b.maxiter, noise_bounds=(min(noise, 1e-9), 1e5) if noise_fixed else b.noise_bounds,
+                        noise_fixed=noise_fixed or b.noise_fixed)
+
+    @property
+    def is_fitted(self) -> bool:
+        return self._fitted
+
+    @property
+    def input_dim(self) -> int:
+        return int(self._X.shape[1]) if self._fitted else 0
+
+    @property
+    def output_dim(self) -> int:
+        return int(self._Y.shape[1]) if self._fitted else 0
+
+    # ---------------------------------------------------------------------- fit
+    def fit(self, X: np.ndarray, Y: np.ndarray, groups: np.ndarray | None = None) -> "HeteroscedasticGPPolicy":
+        """Fit on X (N, d), Y (N, m).
+
+        Args:
+            groups: (N,) demonstration index of each row (``Dataset.groups()``); the SE-correlated
+                task uncertainty only correlates samples of the same demonstration. Default: a new
+                demonstration starts wherever input column 0 decreases.
+        """
+        t0 = time.perf_counter()
+        X = np.asarray(X, dtype=np.float64)
+        X = X[:, None] if X.ndim == 1 else X
+        Y = np.asarray(Y, dtype=np.float64)
+        Y = Y[:, None] if Y.ndim == 1 else Y
+        if X.shape[0] != Y.shape[0]:
+            raise ValueError(f"X has {X.shape[0]} rows but Y has {Y.shape[0]}")
+        N, m = Y.shape
+        self._X, self._Y = X, Y
+        self._groups = _default_groups(X) if groups is None else np.asarray(groups).reshape(-1)
+        if self._groups.shape[0] != N:
+            raise ValueError(f"groups has {self._groups.shape[0]} entries, expected {N}")
+        reps = find_replicates(X)
+        self._reps = reps
+        Xu, inv, counts = reps.unique, reps.inverse, reps.counts
+        self._y_mean = Y.mean(0) if self.base.normalize_y else np.zeros(m)
+        sd = Y.std(0)
+        self._y_std = np.where(sd > 0, sd, 1.0) if self.base.normalize_y else np.ones(m)
+        rng = np.random.default_rng(self.base.seed)
+        self._zgps, self._white, self._corr_gps, self._corr_gps_prev = [], None, None, None
+
+        # step 1: a standard GP
+        hom = self._gp_policy(self.base.noise, False).fit(X, Y)
+        self._hom = hom  # its fitted kernels start the heteroscedastic fits
+        p = hom.predict(Xu)
+        mu, var = p.mean, p.var
+        nu = np.maximum(counts - 1, 1).astype(np.float64)
+        self._nu_u = nu
+        history = []
+        converged = False
+        for it in range(self.model.max_iter):
+            sr2_u = self._fit_log_variance(Xu, inv, counts, nu, mu, var, rng)
+            self._fit_mean(X, Y, sr2_u[inv], rng)
+            p = self._predict_gauss(Xu)
+            mu_new, var_new = p.mean, p.var
+            dm = float(np.max(np.sqrt(np.mean((mu_new - mu) ** 2, 0)) / self._y_std))
+            ds = float(np.max(np.sqrt(np.mean((np.sqrt(var_new) - np.sqrt(var)) ** 2, 0))
+                              / np.sqrt(np.mean(var, 0))))
+            history.append({"iteration": it + 1, "mean_change": dm, "sd_change": ds})
+            mu, var = mu_new, var_new
+            if dm < self.model.tol_mean and ds < self.model.tol_cov:
+                converged = True
+                break
+        self._fitted = True
+        self.fit_info = {"N": N, "n_unique": reps.n, "iterations": len(history), "converged": converged,
+                         "history": history, "fit_time_s": time.perf_counter() - t0,
+                         "correlation": self.model.correlation.to_spec()}
+        return self
+
+    def _fit_log_variance(self, Xu, inv, counts, nu, mu, var, rng) -> np.ndarray:
+        """Steps 2-3: z = log v (6.54), a GP on z, sigma_r^2 = exp(mu_z + var_z / 2) (6.56)."""
+        Y = self._Y
+        n, m = mu.shape
+        sr2 = np.empty((n, m))
+        prev = getattr(self, "_zgps", None)
+        self._zgps, self._zbar = [], []
+        for j in range(m):
+            # warm start: after the first iteration, from the previous log-variance kernel
+            kz = prev[j].kernel.copy() if prev else self.model.z_kernel()
+            restarts = 0 if prev else self.model.z_restarts
+            r2 = np.bincount(inv, (Y[:, j] - mu[inv, j]) ** 2, minlength=n) / counts
+            if self.model.bias_correction:
+                v = 0.5 * (r2 + var[:, j])
+                moments = np.array([log_variance_moments(float(a)) for a in nu])
+                z = np.log(np.maximum(v, 1e-300)) - moments[:, 0]
+                gp = ExactGP(kz, noise=None, replication="off")
+                zbar = float(np.mean(z))
+                gp.set_data(Xu, z - zbar, noise_var=moments[:, 1])
+            else:  # textbook: one z per sample, homoscedastic noise on z learnt
+                r2 = (Y[:, j] - mu[inv, j]) ** 2
+                z = np.log(np.maximum(0.5 * (r2 + var[inv, j]), 1e-300))
+                gp = ExactGP(kz, noise=Parameter(0.5), replication="auto")
+                zbar = float(np.mean(z))
+                gp.set_data(self._X, z - zbar)
+            maximize(gp.objective, gp.parameters(), restarts=restarts, seed=rng)
+            gp.fit_posterior()
+            lp = gp.predict(Xu)
+            sr2[:, j] = np.exp(lp.mean + zbar + 0.5 * lp.var)
+            self._zgps.append(gp)
+            self._zbar.append(zbar)
+        return sr2
+
+    def _fit_mean(self, X, Y, sr2, rng) -> None:
+        """Step 4: the heteroscedastic GP with K_r = sigma_r sigma_r^T c."""
+        corr = self.model.correlation
+        if corr.is_white:
+            # warm start after the first iteration: previous kernel of output 0, no restarts
+            prev = getattr(self, "_white", None)
+            kernel = (prev if prev is not None else self._hom).gps[0].kernel
+            self._white = self._gp_policy(self.model.nugget, True, kernel=kernel,
+                                          restarts=0 if prev is not None else None).fit(X, Y, noise_var=sr2)
+            self._corr_gps = None
+            return
+        self._white = None
+        same = self._groups[:, None] == self._groups[None, :]
+        C = corr(X) * same
+        self._corr_gps = []
+        for j in range(Y.shape[1]):
+            ys = (Y[:, j] - self._y_mean[j]) / self._y_std[j]
+            s = np.sqrt(sr2[:, j]) / self._y_std[j]
+            Kr = s[:, None] * s[None, :] * C
+            if getattr(self, "_corr_gps_prev", None):
+                # the O(N^3) path: hyperparameters of f are fitted in the first iteration only
+                gp = _CorrelatedGP(self._corr_gps_prev[j].kernel, self.model.nugget)
+                gp.fit(X, ys, Kr, False, 0, rng, self.base.maxiter)
+            else:
+                # first iteration: start from the homoscedastic fit and from the given kernel
+                # (the likelihood is multimodal: a vanishing lengthscale can be a local optimum)
+                best = None
+                for start in (self._hom.gps[j].kernel, self.base.kernel):
+                    cand = _CorrelatedGP(start.copy(), self.model.nugget)
+                    info = cand.fit(X, ys, Kr, self.base.optimize, self.base.restarts, rng, self.base.maxiter)
+                    if best is None or info["lml"] > best[0]:
+                        best = (info["lml"], cand)
+                    if not self.base.optimize:
+                        break
+                gp = best[1]
+            self._corr_gps.append(gp)
+        self._corr_gps_prev = self._corr_gps
+
+    # ------------------------------------------------------------------ predict
+    def log_task_variance(self, Xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n*, m) mean and variance of the z-GP posterior of log sigma_r^2 at Xs."""
+        Xs = np.asarray(Xs, dtype=np.float64)
+        Xs = Xs[:, None] if Xs.ndim == 1 else Xs
+        mz = np.empty((Xs.shape[0], len(self._zgps)))
+        vz = np.empty_like(mz)
+        for j, gp in enumerate(self._zgps):
+            lp = gp.predict(Xs)
+            mz[:, j] = lp.mean + self._zbar[j]
+            vz[:, j] = lp.var
+        return mz, vz
+
+    def noise_sd(self, Xs: np.ndarray) -> np.ndarray:
+        """(n*, m) learnt task-uncertainty standard deviation sigma_r(x*) (log-normal mean, 6.56)."""
+        mz, vz = self.log_task_variance(Xs)
+        return np.sqrt(np.exp(mz + 0.5 * vz))
+
+    def _predict_gauss(self, Xs: np.ndarray, full_cov: bool = False) -> Prediction:
+        Xs = np.asarray(Xs, dtype=np.float64)
+        Xs = Xs[:, None] if Xs.ndim == 1 else Xs
+        mz, vz = self.log_task_variance(Xs)
+        sr2 = np.exp(mz + 0.5 * vz)
+        if self._white is not None:
+            return self._white.predict(Xs, full_cov=full_cov, noise_var=sr2)
+        ns, m = Xs.shape[0], len(self._corr_gps)
+        mean = np.empty((ns, m))
+        lvar = np.empty((ns, m))
+        nvar = np.empty((ns, m))
+        lcov = np.empty((m, ns, ns)) if full_cov else None
+        cov = np.empty((m, ns, ns)) if full_cov else None
+        C = self.model.correlation(Xs) if full_cov else None
+        for j, gp in enumerate(self._corr_gps):
+            s2 = self._y_std[j] ** 2
+            mu, v, c = gp.predict(Xs, full_cov)
+            mean[:, j] = mu * self._y_std[j] + self._y_mean[j]
+            lvar[:, j] = v * s2
+            nvar[:, j] = sr2[:, j] + self.model.nugget * s2
+            if full_cov:
+                sd = np.sqrt(sr2[:, j])
+                lcov[j] = c * s2
+                cov[j] = lcov[j] + sd[:, None] * sd[None, :] * C + self.model.nugget * s2 * np.eye(ns)
+        return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov)
+
+    def predict(self, Xs: np.ndarray, full_cov: bool = False) -> HeteroscedasticPrediction:
+        """Predictive distribution of the policy (6.41)-(6.42) at Xs (n*, d).
+
+        ``var``/``cov`` include the task uncertainty; ``latent_var``/``latent_cov`` are the
+        uncertainty of the mean alone (Sigma* of 6.39); ``task_var`` is sigma_r^2(x*).
+        With ``predictive="student_t"``, ``dof`` and ``scale`` describe the per-point Student-t.
+        """
+        if not self._fitted:
+            raise RuntimeError("HeteroscedasticGPPolicy.predict before fit")
+        Xs = np.asarray(Xs, dtype=np.float64)
+        Xs = Xs[:, None] if Xs.ndim == 1 else Xs
+        g = self._predict_gauss(Xs, full_cov)
+        mz, vz = self.log_task_variance(Xs)
+        task_var = np.exp(mz + 0.5 * vz)
+        dof = scale = None
+        s2z = vz
+        if self.model.predictive == "student_t":
+            if self.model.dof is not None:
+                alpha = np.full_like(mz, self.model.dof / 2)
+            else:
+                # sampling variance of the log-variance estimate at the nearest unique input
+                Xu = self._reps.unique
+                near = np.argmin(np.sum((Xs[:, None, :] - Xu[None, :, :]) ** 2, 2), 1)
+                samp = np.array([sp.polygamma(1, a / 2) for a in self._nu_u])[near]
+                s2z = vz + samp[:, None]
+                alpha = inverse_trigamma(s2z)
+            beta = np.exp(mz + sp.digamma(alpha))
+            dof = 2 * alpha
+            other = g.latent_var + (g.noise_var - task_var)
+            scale = np.sqrt(beta / alpha + other)
+        return HeteroscedasticPrediction(
+            mean=g.mean, var=g.var, latent_var=g.latent_var, noise_var=g.noise_var, cov=g.cov,
+            latent_cov=g.latent_cov, task_var=task_var, log_task_var=mz, log_task_var_var=s2z,
+            dof=dof, scale=scale if scale is not None else np.sqrt(g.var))
+
+    def __call__(self, Xs: np.ndarray) -> np.ndarray:
+        """The predictive mean (n*, m)."""
+        return self.predict(Xs).mean
+
+    def to_spec(self) -> dict:
+        spec = self.base.to_spec()
+        spec["uncertainty"] = self.model.to_spec()
+        return spec
+
+    def copy(self) -> "HeteroscedasticGPPolicy":
+        return copy.deepcopy(self)

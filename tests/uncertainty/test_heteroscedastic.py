@@ -1,0 +1,181 @@
+"""Most-likely heteroscedastic GP (Algorithm 4): noise recovery (6.113), predictive (6.41-6.42)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.special as sp
+import scipy.stats as st
+import torch
+
+import lfdkit
+from lfdkit.uncertainty.correlation import SECorrelation, WhiteCorrelation
+from lfdkit.uncertainty.heteroscedastic import (
+    HeteroscedasticGPPolicy,
+    inverse_trigamma,
+    log_variance_moments,
+)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)  # small matrices: threads only add overhead
+    yield
+    torch.set_num_threads(n)
+
+
+def true_sd(x):
+    """Noise standard deviation of thesis eq. (6.113), read from the extraction as the square root
+    of the variance 0.5 / (1 + exp(-0.5 x)) + 0.5 / (1 + exp((5 - x) / 2))."""
+    return np.sqrt(0.5 / (1 + np.exp(-0.5 * x)) + 0.5 / (1 + np.exp((5 - x) / 2)))
+
+
+def data_6113(seed=0, n=40, reps=50):
+    rng = np.random.default_rng(seed)
+    xu = np.linspace(0.0, 10.0, n)
+    X = np.repeat(xu, reps)
+    f = 5 * np.sin(4 * np.pi / 10 * X - np.pi / 4) * np.exp(-0.3 * X)
+    return X[:, None], (f + true_sd(X) * rng.standard_normal(X.size))[:, None]
+
+
+def het_policy(**unc):
+    spec = {"type": "gp", "kernel": {"type": "se", "lengthscale": 1.0}, "restarts": 1,
+            "uncertainty": {"type": "heteroscedastic", "kernel": {"type": "se", "lengthscale": 2.0}, **unc}}
+    return lfdkit.build("policy", spec)
+
+
+def test_recovers_the_noise_profile_of_6113():
+    X, Y = data_6113()
+    pol = het_policy().fit(X, Y)
+    assert isinstance(pol, HeteroscedasticGPPolicy)
+    xs = np.linspace(0.0, 10.0, 101)[:, None]
+    rel = pol.noise_sd(xs)[:, 0] / true_sd(xs[:, 0]) - 1.0
+    assert np.max(np.abs(rel)) < 0.20
+    assert pol.fit_info["iterations"] >= 1 and pol.fit_info["n_unique"] == 40
+
+
+def test_textbook_estimate_is_biased_low():
+    X, Y = data_6113(reps=10)
+    corrected = het_policy(max_iter=3).fit(X, Y)
+    textbook = het_policy(max_iter=3, bias_correction=False).fit(X, Y)
+    xs = np.linspace(0.0, 10.0, 21)[:, None]
+    assert np.mean(textbook.noise_sd(xs) / corrected.noise_sd(xs)) < 0.9
+
+
+def test_predictive_is_6_41_to_6_42_with_white_noise():
+    """mean/cov against a direct numpy evaluation of (6.38) and (6.42) with the fitted parts."""
+    X, Y = data_6113(n=15, reps=4)
+    pol = het_policy(max_iter=2, predictive="gaussian").fit(X, Y)
+    xs = np.linspace(0.0, 10.0, 7)[:, None]
+    p = pol.predict(xs, full_cov=True)
+    gp = pol._white.gps[0]
+    s_y, m_y = pol._white._y_std[0], pol._white._y_mean[0]
+    k = lambda a, b: gp.kernel(a, b) * s_y ** 2  # noqa: E731
+    r2 = pol.noise_sd(X)[:, 0] ** 2 + pol.model.nugget * s_y ** 2
+    r2s = pol.noise_sd(xs)[:, 0] ** 2 + pol.model.nugget * s_y ** 2
+    A = k(X, X) + np.diag(r2)
+    mu = m_y + k(xs, X) @ np.linalg.solve(A, Y[:, 0] - m_y)
+    latent = k(xs, xs) - k(xs, X) @ np.linalg.solve(A, k(X, xs))
+    np.testing.assert_allclose(p.mean[:, 0], mu, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(p.latent_cov[0], latent, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(p.cov[0], latent + np.diag(r2s), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(p.var[:, 0], p.latent_var[:, 0] + p.task_var[:, 0] + pol.model.nugget * s_y ** 2,
+                               rtol=1e-8)
+
+
+def _demos(K=5, T=30, seed=1):
+    """K smooth demonstrations over a common phase grid: mean curve + smooth random offsets."""
+    rng = np.random.default_rng(seed)
+    s = np.linspace(0, 1, T)
+    Y = []
+    for _ in range(K):
+        a, b = rng.normal(size=2)
+        Y.append(np.sin(2 * np.pi * s) + (0.05 + 0.3 * s) * (a + b * np.cos(np.pi * s)))
+    X = np.tile(s, K)[:, None]
+    return X, np.concatenate(Y)[:, None], np.repeat(np.arange(K), T)
+
+
+def test_se_correlated_noise_matches_the_closed_form():
+    X, Y, groups = _demos()
+    pol = het_policy(max_iter=2, predictive="gaussian",
+                     correlation={"type": "se", "lengthscale": 0.3}).fit(X, Y, groups=groups)
+    xs = np.linspace(0, 1, 9)[:, None]
+    p = pol.predict(xs, full_cov=True)
+    gp = pol._corr_gps[0]
+    s_y, m_y = pol._y_std[0], pol._y_mean[0]
+    k = lambda a, b: gp.kernel(a, b) * s_y ** 2  # noqa: E731
+    c = SECorrelation(0.3)
+    sd = pol.noise_sd(X)[:, 0]
+    nug = pol.model.nugget * s_y ** 2
+    Kr = sd[:, None] * sd[None, :] * c(X, X) * (groups[:, None] == groups[None, :]) + nug * np.eye(len(X))
+    A = k(X, X) + Kr
+    mu = m_y + k(xs, X) @ np.linalg.solve(A, Y[:, 0] - m_y)
+    sds = pol.noise_sd(xs)[:, 0]
+    Sr = k(xs, xs) + sds[:, None] * sds[None, :] * c(xs, xs) + nug * np.eye(9) - k(xs, X) @ np.linalg.solve(A, k(X, xs))
+    np.testing.assert_allclose(p.mean[:, 0], mu, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(p.cov[0], Sr, rtol=1e-5, atol=1e-7)
+    # correlated task uncertainty: neighbouring phases strongly correlated in the predictive
+    corr = p.cov[0][3, 4] / np.sqrt(p.cov[0][3, 3] * p.cov[0][4, 4])
+    assert corr > 0.8
+
+
+def test_default_groups_split_where_the_phase_restarts():
+    from lfdkit.uncertainty.heteroscedastic import _default_groups
+
+    X, _, groups = _demos(K=3, T=5)
+    np.testing.assert_array_equal(_default_groups(X), groups)
+
+
+def test_student_t_predictive():
+    X, Y = data_6113(n=20, reps=6)
+    pol = het_policy(max_iter=3).fit(X, Y)
+    xs = np.linspace(0, 10, 11)[:, None]
+    p = pol.predict(xs)
+    assert p.dof is not None and np.all(p.dof > 2) and np.all(p.dof < 60)
+    lo, hi = p.interval(0.95)
+    np.testing.assert_allclose(hi - p.mean, st.t.ppf(0.975, p.dof) * p.scale)
+    np.testing.assert_allclose(p.logpdf(p.mean), st.t.logpdf(0, p.dof, scale=p.scale))
+    fixed = het_policy(max_iter=3, dof=4.0).fit(X, Y).predict(xs)
+    np.testing.assert_allclose(fixed.dof, 4.0)
+    g = het_policy(max_iter=3, predictive="gaussian").fit(X, Y).predict(xs)
+    assert g.dof is None
+    np.testing.assert_allclose(g.logpdf(g.mean), st.norm.logpdf(0, scale=np.sqrt(g.var)))
+
+
+def test_log_variance_moments_against_monte_carlo():
+    rng = np.random.default_rng(0)
+    for nu in (1.0, 5.0, 20.0):
+        x = rng.chisquare(nu, size=400_000)
+        g = np.log(0.5 * (x / nu + 1))
+        m, v = log_variance_moments(nu)
+        assert m == pytest.approx(g.mean(), abs=3e-3)
+        assert v == pytest.approx(g.var(), rel=2e-2)
+
+
+def test_inverse_trigamma():
+    y = np.array([1e-3, 0.1, 1.0, 5.0, 100.0])
+    np.testing.assert_allclose(sp.polygamma(1, inverse_trigamma(y)), y, rtol=1e-9)
+
+
+def test_correlations():
+    X = np.array([[0.0], [0.1], [0.0]])
+    np.testing.assert_array_equal(WhiteCorrelation()(X, X), [[1, 0, 1], [0, 1, 0], [1, 0, 1]])
+    c = SECorrelation(0.1)(X)
+    assert c[0, 1] == pytest.approx(np.exp(-0.5)) and c[0, 2] == 1.0
+
+
+def test_specs():
+    hom = lfdkit.build("uncertainty", {"type": "homoscedastic"})
+    base = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se"}})
+    assert hom.make_policy(base) is base
+    pol = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se"},
+                                  "uncertainty": {"type": "homoscedastic"}})
+    assert type(pol).__name__ == "GPPolicy"
+    u = lfdkit.build("uncertainty", {"type": "heteroscedastic", "correlation": {"type": "se", "lengthscale": 0.2}})
+    assert u.to_spec()["correlation"] == {"type": "se", "lengthscale": 0.2}
+    for bad in ({"type": "heteroscedastic", "correlation": {"type": "se", "lengthscale": -1.0}},
+                {"type": "heteroscedastic", "predictive": "cauchy"},
+                {"type": "heteroscedastic", "correlation": {"type": "matern"}}):
+        with pytest.raises(lfdkit.errors.SpecError):
+            lfdkit.build("uncertainty", bad)
