@@ -4,8 +4,10 @@ A via-point ``(x_v, y_v)`` with variance ``sigma_v^2`` asks the policy to give `
 with that precision (6.80); a set of them is the constraint distribution ``N(y_v, Sigma_v)`` with
 ``Sigma_v = k_v(X_v, X_v)``, ``k_v(x, x') = sigma_v(x) sigma_v(x') c(x, x')`` (6.81, 6.85). The
 adapted policy is the normalised product of the policy's predictive distribution with the
-constraint (6.79, 6.87-6.89). Because the product is taken over the *joint* predictive of the
-query inputs and the via-point inputs, it is computed exactly as Gaussian conditioning
+constraint (6.79, 6.87-6.89). A via-point constrains the policy's output at ``x_v`` itself (a
+query at ``x_v`` is the same random variable). Because the product is taken over the *joint*
+predictive of the query inputs and the via-point inputs, it is computed exactly as Gaussian
+conditioning
 (:func:`lfdkit.adaptation.gaussian.condition`): the constraint moves the policy at the via-points
 and, through the policy's covariance (the correlation of the mean and, with an SE task-noise
 correlation, of the task uncertainty), everywhere nearby. Nothing is refitted.
@@ -108,19 +110,24 @@ class ViaPointPolicy:
         Xs = _as_2d(Xs, "Xs")
         n = Xs.shape[0]
         v = self.via
-        joint = self.base.predict(np.vstack([Xs, v.inputs]), full_cov=True)
+        # a query at a via-point input is the same random variable pi(x_v) (6.80): predict the
+        # joint distribution over the distinct inputs of queries and via-points
+        Z, inv = np.unique(np.vstack([Xs, v.inputs]), axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        q, vidx = inv[:n], inv[n:]
+        joint = self.base.predict(Z, full_cov=True)
         m = joint.mean.shape[1]
         mean = np.empty((n, m))
         var = np.empty((n, m))
         cov = np.empty((m, n, n)) if full_cov else None
         for j in range(m):
             rows = np.flatnonzero(np.isfinite(v.outputs[:, j]))
-            mu_j, S_j = condition(joint.mean[:, j], joint.cov[j], n + rows, v.outputs[rows, j],
+            mu_j, S_j = condition(joint.mean[:, j], joint.cov[j], vidx[rows], v.outputs[rows, j],
                                   v.constraint_cov(j, rows))
-            mean[:, j] = mu_j[:n]
-            var[:, j] = np.clip(np.diag(S_j)[:n], 0.0, None)
+            mean[:, j] = mu_j[q]
+            var[:, j] = np.clip(np.diag(S_j)[q], 0.0, None)
             if cov is not None:
-                cov[j] = S_j[:n, :n]
+                cov[j] = S_j[np.ix_(q, q)]
         return Prediction(mean=mean, var=var, latent_var=var.copy(), noise_var=np.zeros_like(var),
                           cov=cov, latent_cov=None if cov is None else cov.copy())
 

@@ -1,0 +1,129 @@
+"""Via-points and products on fitted GP policies: closed forms, no refit, no mutation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+import lfdkit
+from lfdkit.adaptation.product import ProductPolicy
+from lfdkit.adaptation.via_points import ViaPointPolicy, ViaPoints
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def gp_policy(X, Y, ls=0.2, noise=0.01):
+    spec = {"type": "gp", "kernel": {"type": "se", "lengthscale": ls, "variance": 1.0},
+            "noise": noise, "optimize": False, "normalize_y": False}
+    return lfdkit.build("policy", spec).fit(X, Y)
+
+
+def data():
+    X = np.linspace(0, 1, 15)[:, None]
+    Y = np.column_stack([np.sin(2 * np.pi * X[:, 0]), np.cos(2 * np.pi * X[:, 0])])
+    return X, Y
+
+
+def test_via_point_is_exact_gp_conditioning():
+    """A via-point (x_v, y_v, s2) on pi = f + eps is like one more training sample of f with noise
+    s2 + noise at x_v; away from x_v the policy keeps its noise: compare with a refitted GP."""
+    X, Y = data()
+    pol = gp_policy(X, Y)
+    xv, yv, s2 = np.array([[0.37]]), np.array([[0.8, np.nan]]), 1e-3
+    adapted = lfdkit.build("adaptation", {"type": "via_points", "variance": s2,
+                                          "points": [{"input": 0.37, "output": [0.8, None]}]}).apply(pol)
+    assert isinstance(adapted, ViaPointPolicy)
+    xs = np.array([[0.1], [0.3], [0.6]])
+    p = adapted.predict(xs, full_cov=True)
+    # reference: GP on the augmented data, per-sample extra noise s2 at the via-point
+    Xa = np.vstack([X, xv])
+    Ya = np.vstack([Y, [[0.8, 0.0]]])
+    nv = np.zeros((Xa.shape[0], 2))
+    nv[-1] = s2
+    ref = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se", "lengthscale": 0.2, "variance": 1.0},
+                                  "noise": 0.01, "optimize": False, "normalize_y": False}).fit(Xa, Ya, noise_var=nv)
+    r = ref.predict(xs, full_cov=True)
+    np.testing.assert_allclose(p.mean[:, 0], r.mean[:, 0], rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(p.cov[0], r.cov[0], rtol=1e-6, atol=1e-9)
+    # output 1 was unconstrained (NaN): unchanged
+    base = pol.predict(xs, full_cov=True)
+    np.testing.assert_allclose(p.mean[:, 1], base.mean[:, 1], atol=1e-12)
+    np.testing.assert_allclose(p.cov[1], base.cov[1], atol=1e-12)
+
+
+def test_via_point_pulls_the_policy_and_leaves_the_original_untouched():
+    X, Y = data()
+    pol = gp_policy(X, Y)
+    xs = np.linspace(0, 1, 41)[:, None]
+    before = pol.predict(xs)
+    tight = ViaPoints([[0.5]], [[1.5, 0.0]], variance=1e-8).apply(pol)
+    loose = ViaPoints([[0.5]], [[1.5, 0.0]], variance=1e4).apply(pol)
+    at = np.array([[0.5]])
+    assert tight.predict(at).mean[0, 0] == pytest.approx(1.5, abs=1e-3)
+    assert tight.predict(at).var[0, 0] < 1e-6
+    np.testing.assert_allclose(loose.predict(xs).mean, before.mean, atol=1e-4)
+    after = pol.predict(xs)
+    np.testing.assert_array_equal(after.mean, before.mean)
+    np.testing.assert_array_equal(after.var, before.var)
+    # adapting an adapted policy works (chaining)
+    twice = ViaPoints([[0.9]], [[0.0, 2.0]], variance=1e-8).apply(tight)
+    assert twice.predict(np.array([[0.9]])).mean[0, 1] == pytest.approx(2.0, abs=1e-3)
+    assert twice.predict(at).mean[0, 0] == pytest.approx(1.5, abs=1e-3)
+
+
+def test_variance_profile_and_correlation():
+    X, Y = data()
+    pol = gp_policy(X, Y)
+    vp = lfdkit.build("adaptation", {
+        "type": "via_points", "points": [{"input": 0.2, "output": [1.0, 0.0]}, {"input": 0.8, "output": [1.0, 0.0]}],
+        "profile": {"inputs": [0.0, 1.0], "variances": [1e-6, 1e-2]},
+        "correlation": {"type": "se", "lengthscale": 0.3}})
+    np.testing.assert_allclose(vp.variance[:, 0], np.exp(np.interp([0.2, 0.8], [0, 1], np.log([1e-6, 1e-2]))))
+    C = vp.constraint_cov(0, np.array([0, 1]))
+    assert C[0, 1] == pytest.approx(np.sqrt(C[0, 0] * C[1, 1]) * np.exp(-0.5 * (0.6 / 0.3) ** 2))
+    p = vp.apply(pol).predict(np.array([[0.2], [0.8]]))
+    # the stronger (smaller-variance) constraint is followed more closely
+    assert abs(p.mean[0, 0] - 1.0) < abs(p.mean[1, 0] - 1.0)
+
+
+def test_product_of_policies():
+    X, Y = data()
+    p1 = gp_policy(X, Y)
+    p2 = gp_policy(X, Y + 1.0, noise=0.04)
+    xs = np.linspace(0, 1, 9)[:, None]
+    a, b = p1.predict(xs, full_cov=True), p2.predict(xs, full_cov=True)
+    comb = lfdkit.build("adaptation", {"type": "product"}).apply(p1, p2)
+    assert isinstance(comb, ProductPolicy)
+    c = comb.predict(xs)
+    v_ref = 1.0 / (1.0 / a.var + 1.0 / b.var)
+    np.testing.assert_allclose(c.var, v_ref, rtol=1e-10)
+    np.testing.assert_allclose(c.mean, v_ref * (a.mean / a.var + b.mean / b.var), rtol=1e-10)
+    # the product with itself: same mean, half the variance
+    same = lfdkit.build("adaptation", {"type": "product"}).apply(p1, p1).predict(xs)
+    np.testing.assert_allclose(same.mean, a.mean, atol=1e-12)
+    np.testing.assert_allclose(same.var, a.var / 2, rtol=1e-10)
+    # joint product (6.94-6.96 over the query set)
+    j = lfdkit.build("adaptation", {"type": "product", "joint": True}).apply(p1, p2).predict(xs, full_cov=True)
+    S_ref = np.linalg.inv(np.linalg.inv(a.cov[0]) + np.linalg.inv(b.cov[0]))
+    np.testing.assert_allclose(j.cov[0], S_ref, rtol=1e-6, atol=1e-10)
+    np.testing.assert_allclose(j.mean[:, 0], S_ref @ (np.linalg.solve(a.cov[0], a.mean[:, 0])
+                                                      + np.linalg.solve(b.cov[0], b.mean[:, 0])), rtol=1e-6, atol=1e-8)
+    np.testing.assert_array_equal(p1.predict(xs).mean, a.mean)  # untouched
+
+
+def test_via_points_spec_errors():
+    for bad in ({"type": "via_points", "points": []},
+                {"type": "via_points", "points": [{"input": 0.1, "output": [1.0]}, {"input": 0.2, "output": [1.0, 2.0]}]},
+                {"type": "via_points", "points": [{"input": 0.1, "output": [1.0, 2.0], "variance": [1.0, 2.0, 3.0]}]},
+                {"type": "via_points", "points": [{"input": 0.1, "output": [1.0]}], "variance": -1.0},
+                {"type": "via_points", "points": [{"input": 0.1, "output": [1.0]}],
+                 "profile": {"inputs": [1.0, 0.0], "variances": [1.0, 1.0]}}):
+        with pytest.raises(lfdkit.errors.SpecError):
+            lfdkit.build("adaptation", bad)
