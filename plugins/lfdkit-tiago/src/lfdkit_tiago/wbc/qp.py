@@ -11,7 +11,8 @@ is written once in cvxpy with Parameters (DPP).  cvxpy canonicalises it once;
 because the canonical data (P, q, A, b of Clarabel's ``A x + s = b, s in K``)
 is affine in the parameter values, the map parameters -> data is recovered
 once, exactly, by probing cvxpy's parametrised program, and each solve then
-costs one mat-vec plus the Clarabel call (cvxpy's ``Problem.solve`` re-runs
+costs one mat-vec plus an in-place data update of one persistent
+Clarabel solver and its solve (cvxpy's ``Problem.solve`` re-runs
 its Python chain and costs ~1 ms per level; this path ~0.1 ms).  The
 reference path :meth:`LevelQP.solve_cvxpy` goes through ``Problem.solve`` and
 is used by the tests to check the fast path.
@@ -80,6 +81,7 @@ class LevelQP:
         self.settings.tol_gap_abs = 1e-9
         self.settings.tol_gap_rel = 1e-9
         self.settings.tol_feas = 1e-9
+        self._solver = None  # created on the first solve, then updated in place
 
     @classmethod
     def cached(cls, n: int, m_eq: int, m_in: int, m_prev: int, eps: float = 1e-4) -> "LevelQP":
@@ -152,10 +154,13 @@ class LevelQP:
         """Fast path. Keyword arrays: H (m_eq, n), r, G (m_in, n), h, Gp (m_prev, n), hp, c (n,)."""
         d = self._d0 + self._M @ self._theta(**values)
         i1, i2, i3 = self._split
-        P = sp.csc_matrix((d[:i1], self._P_pat[0], self._P_pat[1]), shape=self._P_pat[2])
-        A = sp.csc_matrix((d[i2:i3], self._A_pat[0], self._A_pat[1]), shape=self._A_pat[2])
-        solver = clarabel.DefaultSolver(P, d[i1:i2], A, d[i3:], self.cones, self.settings)
-        sol = solver.solve()
+        if self._solver is None:
+            P = sp.csc_matrix((d[:i1], self._P_pat[0], self._P_pat[1]), shape=self._P_pat[2])
+            A = sp.csc_matrix((d[i2:i3], self._A_pat[0], self._A_pat[1]), shape=self._A_pat[2])
+            self._solver = clarabel.DefaultSolver(P, d[i1:i2], A, d[i3:], self.cones, self.settings)
+        else:  # same sparsity: hand Clarabel the new nonzeros (no re-factorisation of the pattern)
+            self._solver.update(P=d[:i1], q=d[i1:i2], A=d[i2:i3], b=d[i3:])
+        sol = self._solver.solve()
         x = np.asarray(sol.x)
         u = x[self._u_col : self._u_col + self.n]
         w = x[self._w_col : self._w_col + self.m_in] if self._w_col is not None else np.zeros(0)

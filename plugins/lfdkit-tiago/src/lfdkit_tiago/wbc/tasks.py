@@ -132,17 +132,22 @@ class SelfCollisionTask:
 
 
 class PoseTask:
-    """Level 3: TCP pose, 6 equality rows J qdot = xdot_ref + K (x_ref - x).
+    """Level 3: TCP pose, equality rows J qdot = xdot_ref + K (x_ref - x).
 
     The reference (the admittance set-point x0, thesis fig. 5.16) is set with
     :meth:`set_target`: position (3,) [m], rotation (3, 3), optional feed-forward
     twist (6,) [m/s, rad/s].  Gains [1/s]: ``kp`` translation, ``kr`` rotation.
+    ``rows`` selects components of [v; omega] in base axes (default all six), so a
+    pose can be split over two levels (e.g. position + tilt, then yaw).
     """
 
     name = "ee_pose"
 
-    def __init__(self, n: int, kp: float = 10.0, kr: float = 10.0) -> None:
-        self.n, self.n_eq, self.n_ineq = n, 6, 0
+    def __init__(self, n: int, kp: float = 10.0, kr: float = 10.0, rows: tuple[int, ...] = (0, 1, 2, 3, 4, 5),
+                 name: str = "ee_pose") -> None:
+        self.sel = list(rows)
+        self.name = name
+        self.n, self.n_eq, self.n_ineq = n, len(self.sel), 0
         self.kp, self.kr = kp, kr
         self.p_ref = np.zeros(3)
         self.R_ref = np.eye(3)
@@ -160,7 +165,7 @@ class PoseTask:
     def rows(self, state: WbcState) -> TaskRows:
         e = self.error(state)
         xd = self.twist_ff + np.concatenate([self.kp * e[:3], self.kr * e[3:]])
-        return TaskRows(state.ee_jac, xd, np.zeros((0, self.n)), np.zeros(0))
+        return TaskRows(state.ee_jac[self.sel], xd[self.sel], np.zeros((0, self.n)), np.zeros(0))
 
 
 class JointPositionTask:
