@@ -83,3 +83,26 @@ def test_predict_before_fit_and_shape_errors():
     pol.fit(X, Y)
     with pytest.raises(ValueError):
         pol.predict(Xs[:, :1])
+
+
+def test_replication_option_and_white_kernel_force_full_path():
+    Xr = np.repeat(X, 2, axis=0)
+    Yr = np.repeat(Y, 2, axis=0) + 0.05 * rng.normal(size=(80, 2))
+    auto = GPPolicy(SE(1.0), noise=0.05, optimize=False).fit(Xr, Yr)
+    off = GPPolicy(SE(1.0), noise=0.05, optimize=False, replication="off").fit(Xr, Yr)
+    assert auto.fit_info["replicated"] and not off.fit_info["replicated"]
+    a, b = auto.predict(Xs), off.predict(Xs)
+    np.testing.assert_allclose(a.mean, b.mean, rtol=1e-9)
+    np.testing.assert_allclose(a.var, b.var, rtol=1e-9)
+    assert auto.log_marginal_likelihood() == pytest.approx(off.log_marginal_likelihood(), rel=1e-12)
+    from lfdkit.gp.kernels import White
+
+    white = GPPolicy(SE(1.0) + White(0.01), noise=0.05, optimize=False).fit(Xr, Yr)
+    assert not white.fit_info["replicated"]
+
+
+def test_one_dimensional_targets_and_spec_roundtrip():
+    pol = GPPolicy(Matern(1.5, 1.0), optimize=False).fit(X, Y[:, 0])
+    assert pol.predict(Xs).mean.shape == (30, 1)
+    again = lfdkit.build("policy", pol.to_spec())
+    assert again.to_spec() == pol.to_spec()
