@@ -4,22 +4,47 @@ Every kernel mapping accepts, besides its hyperparameters:
 
 - ``active_dims``: the input columns the kernel sees (default: all);
 - ``fixed``: names of hyperparameters never optimised, e.g. ``[variance]``;
-- ``bounds``: name -> ``[lower, upper]`` on the positive value (default ``[1e-5, 1e5]``).
+- ``bounds``: name -> ``[lower, upper]`` on the positive value (default ``[1e-5, 1e5]``);
+- ``priors``: name -> ``{type: lognormal|gamma|halfnormal, ...}`` (see :mod:`lfdkit.gp.priors`).
 
 ``kernel.to_spec()`` of any built kernel is such a mapping, with the current values.
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import Component, ComponentSpec
-from lfdkit.spec.types import NonNegativeFloat, PositiveFloat
+from lfdkit.spec.types import FiniteFloat, NonNegativeFloat, PositiveFloat
 
 Lengthscale = PositiveFloat | list[PositiveFloat]
+
+
+class _Prior(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class LogNormalPriorSpec(_Prior):
+    type: Literal["lognormal"]
+    loc: FiniteFloat = 0.0
+    scale: PositiveFloat = 1.0
+
+
+class GammaPriorSpec(_Prior):
+    type: Literal["gamma"]
+    concentration: PositiveFloat = 2.0
+    rate: PositiveFloat = 1.0
+
+
+class HalfNormalPriorSpec(_Prior):
+    type: Literal["halfnormal"]
+    scale: PositiveFloat = 1.0
+
+
+PriorSpec = Annotated[LogNormalPriorSpec | GammaPriorSpec | HalfNormalPriorSpec, Field(discriminator="type")]
 
 
 class _KernelSpec(ComponentSpec):
@@ -32,11 +57,16 @@ class _KernelSpec(ComponentSpec):
     bounds: dict[str, tuple[PositiveFloat, PositiveFloat]] = Field(
         default_factory=dict, description="hyperparameter -> [lower, upper] bounds (default [1e-5, 1e5])"
     )
+    priors: dict[str, PriorSpec] = Field(
+        default_factory=dict,
+        description="hyperparameter -> prior {type: lognormal (loc, scale) | gamma (concentration, rate) | "
+        "halfnormal (scale)}; the fit then maximises LML + log prior",
+    )
 
     @model_validator(mode="after")
     def _check_names(self) -> "_KernelSpec":
         known = set(self.hyperparameters)
-        for name in list(self.fixed) + list(self.bounds):
+        for name in list(self.fixed) + list(self.bounds) + list(self.priors):
             if name not in known:
                 raise ValueError(f"unknown hyperparameter {name!r}; this kernel has {', '.join(sorted(known)) or 'none'}")
         for name, (lo, hi) in self.bounds.items():
@@ -47,7 +77,10 @@ class _KernelSpec(ComponentSpec):
         return self
 
     def _common(self) -> dict[str, Any]:
-        return {"active_dims": self.active_dims, "fixed": self.fixed, "bounds": self.bounds}
+        from lfdkit.gp.priors import prior_from_spec
+
+        priors = {n: prior_from_spec(p.model_dump()) for n, p in self.priors.items()}
+        return {"active_dims": self.active_dims, "fixed": self.fixed, "bounds": self.bounds, "priors": priors}
 
 
 class SESpec(_KernelSpec):

@@ -34,8 +34,8 @@ Rules:
   ``lfdkit.build("kernel", k.to_spec())`` must give an equal kernel (this is how kernels are
   saved). The default implementation emits ``type``, every parameter by name,
   :meth:`Kernel.spec_extra` (non-hyperparameter settings such as Matérn's ``nu``),
-  ``active_dims``, and ``fixed`` / ``bounds`` when they differ from the defaults.
-  Priors are not serialised.
+  ``active_dims``, and ``fixed`` / ``bounds`` / ``priors`` when they differ from the defaults
+  (priors only when they have ``to_spec``, as those of :mod:`lfdkit.gp.priors`).
 - Kernels over non-real inputs (poses, integers, categories encoded as numbers) override
   :meth:`Kernel.example_inputs` so that contract tests draw valid inputs.
 - A kernel that depends on the sample index rather than the input value (like White) sets
@@ -234,6 +234,9 @@ class Kernel(ABC):
         bounds = {n: list(p.bounds) for n, p in self._params.items() if p.bounds != DEFAULT_BOUNDS}
         if bounds:
             spec["bounds"] = bounds
+        priors = {n: p.prior.to_spec() for n, p in self._params.items() if hasattr(p.prior, "to_spec")}
+        if priors:
+            spec["priors"] = priors
         return spec
 
     def copy(self) -> "Kernel":
