@@ -169,3 +169,30 @@ class DoorSim:
         """World position (3,) and rotation (3, 3) of the handle bar's frame."""
         st = p.getLinkState(self.body, self.handle_link, computeForwardKinematics=True, physicsClientId=self.cid)
         return np.array(st[4]), np.array(p.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+
+
+def fit_door_radius(x: np.ndarray, z: np.ndarray, min_angle_rad: float = 0.15) -> float | None:
+    """Radius [m] of the door from observed hand positions in the task frame, or None.
+
+    The hinge lies on the task z axis (x is the initial pulling direction, tangent to
+    the arc at the grasp), so the arc is x^2 + (z - R)^2 = R^2, i.e. x^2 + z^2 = 2 R z:
+    linear least squares in R.  None until the observed opening exceeds min_angle_rad.
+    """
+    x, z = np.asarray(x, float), np.asarray(z, float)
+    if x.size < 3:
+        return None
+    den = 2.0 * float(np.sum(z * z))
+    if den <= 1e-10:
+        return None
+    R = float(np.sum(z * (x * x + z * z))) / den
+    if not np.isfinite(R) or R <= 0.05:
+        return None
+    if float(np.max(np.abs(x))) < R * np.sin(min_angle_rad):
+        return None
+    return R
+
+
+def arc_pose(radius: float, theta: float | np.ndarray) -> np.ndarray:
+    """Task-frame pose (x, z, theta) of a rigid grasp on a door of ``radius`` opened by theta."""
+    th = np.asarray(theta, float)
+    return np.stack([radius * np.sin(th), radius * (1.0 - np.cos(th)), th], axis=-1)

@@ -25,11 +25,16 @@ import pybullet as p
 from . import so3
 from .admittance import AdmittanceParams, RoleAdaptiveAdmittance
 from .controller import UpperBodyController
-from .door import DoorParams, DoorSim, grasp_rotation, task_to_world, world_to_task
+from .door import DoorParams, DoorSim, arc_pose, fit_door_radius, grasp_rotation, task_to_world, world_to_task
 from .kinematics import HOME_Q
 from .sim import TiagoSim, connect
 
 OUTPUTS = ("x", "z", "theta")
+
+#: admittance tuned for the door: a heavier virtual mass keeps the coupled robot-door loop
+#: stable; satisfies (5.40) (see tests/test_spec.py)
+DOOR_ADMITTANCE = AdmittanceParams(mass=5.0, inertia=0.5, zeta=1.2, k_min=60.0, k_max=600.0, k_min_rot=6.0,
+                                   k_max_rot=60.0, c1=10.0, c2=0.5, c3=10.0, c4=0.15, f_thresh=25.0, tau_thresh=6.0)
 
 
 @dataclass
@@ -37,7 +42,7 @@ class DoorRunConfig:
     """Run parameters (times in s, rates in Hz)."""
 
     door: DoorParams = field(default_factory=DoorParams)
-    admittance: AdmittanceParams = field(default_factory=lambda: AdmittanceParams(f_thresh=25.0, tau_thresh=6.0))
+    admittance: AdmittanceParams = DOOR_ADMITTANCE
     duration: float = 6.0  # policy phase 0 -> 1
     settle: float = 2.0
     control_hz: float = 240.0
@@ -47,6 +52,7 @@ class DoorRunConfig:
     frames: int = 4
     image_size: tuple[int, int] = (320, 240)
     stop_at_target: bool = True
+    arc_retarget: bool = True  # re-target the policy's (x, z) onto the observed door arc at its theta
 
 
 @dataclass
@@ -67,7 +73,11 @@ class DoorRunResult:
     observed_pose: np.ndarray
     adapted: int
     reached: bool
+    radius_fit: float | None
     wall_s: float
+    time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) per tick
+    angle_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) door angle
+    force_n: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) |F_ext|
 
     def metrics(self) -> dict[str, Any]:
         """Flat dict of numbers (and lists) for the lfdkit report."""
@@ -84,6 +94,7 @@ class DoorRunResult:
             "wbc_tick_median_ms": float(np.median(self.tick_ms)) if self.tick_ms.size else 0.0,
             "wbc_tick_p95_ms": float(np.percentile(self.tick_ms, 95)) if self.tick_ms.size else 0.0,
             "policy_adaptations": self.adapted,
+            "door_radius_fit_m": float(self.radius_fit) if self.radius_fit is not None else float("nan"),
         }
 
 
@@ -248,9 +259,11 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None) -> 
     n_ticks = int((cfg.duration + cfg.settle) / dt)
     frame_ticks = set(np.linspace(0, int(cfg.duration / dt), max(cfg.frames, 0)).astype(int).tolist()) if out_dir else set()
     frames: list[str] = []
-    tick_ms, cascade_ms, ee_err, sp_err, forces = [], [], [], [], []
+    tick_ms, cascade_ms, ee_err, sp_err, forces, angles = [], [], [], [], [], []
     obs_s, obs_x = [], []
     violations, adapted, reached = 0, 0, False
+    radius_fit: float | None = None
+    t_fit = 0.0
     next_adapt = cfg.adapt_period
     lo, hi = sim.q_lower - 1e-3, sim.q_upper + 1e-3
     k = 0
@@ -258,6 +271,11 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None) -> 
         t = k * dt
         s = min(t / cfg.duration, 1.0)
         xzt, dxzt = grid(s)
+        if radius_fit is not None:  # observed arc at the policy's angle, blended in over 0.5 s
+            beta = min(1.0, (t - t_fit) / 0.5)
+            arc = arc_pose(radius_fit, xzt[2])
+            darc = np.array([radius_fit * np.cos(xzt[2]), radius_fit * np.sin(xzt[2]), 1.0]) * dxzt[2]
+            xzt, dxzt = (1 - beta) * xzt + beta * arc, (1 - beta) * dxzt + beta * darc
         rate = dxzt / cfg.duration if t < cfg.duration else np.zeros(3)
         p_d, R_d = task_to_world(lay, grasp_rot, xzt)
         p_d = p_d + (grasp_pos - lay.grasp)
@@ -278,12 +296,24 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None) -> 
         ee_err.append(np.linalg.norm(T_now[:3, 3] - p_d))
         sp_err.append(np.linalg.norm(T_now[:3, 3] - p0))
         forces.append(float(np.linalg.norm(wrench[:3])))
+        angles.append(math.degrees(door.angle()))
         if k in frame_ticks and out_dir is not None:
             frames.append(_render(cid, Path(out_dir) / f"tiago_door{tag}_{len(frames)}.png", cfg.image_size, lay.grasp))
         if t >= next_adapt and t <= cfg.duration:
             next_adapt += cfg.adapt_period
+            obs = world_to_task(lay, grasp_rot, T_now[:3, 3] - (grasp_pos - lay.grasp), T_now[:3, :3])
             obs_s.append(s)
-            obs_x.append(world_to_task(lay, grasp_rot, T_now[:3, 3] - (grasp_pos - lay.grasp), T_now[:3, :3]))
+            obs_x.append(obs)
+            xs = np.array(obs_x)
+            fit = fit_door_radius(xs[:, 0], xs[:, 1])
+            if fit is not None:
+                # the hand is on the arc: its angle there is the door angle seen through the FK
+                for o in obs_x:
+                    o[2] = math.atan2(o[0], fit - o[1])
+                if cfg.arc_retarget:
+                    if radius_fit is None:
+                        t_fit = t
+                    radius_fit = fit
             if adapt is not None:
                 try:
                     new_policy = adapt(np.array(obs_s), np.array(obs_x))
@@ -312,7 +342,8 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None) -> 
         joint_limit_violations=violations, ticks=k + 1,
         tick_ms=np.array(tick_ms), cascade_ms=np.array(cascade_ms), frames=frames,
         observed_phase=np.array(obs_s), observed_pose=np.array(obs_x).reshape(-1, 3),
-        adapted=adapted, reached=reached, wall_s=time.perf_counter() - wall0,
+        adapted=adapted, reached=reached, radius_fit=radius_fit, wall_s=time.perf_counter() - wall0,
+        time_s=np.arange(len(angles)) * dt, angle_deg=np.array(angles), force_n=np.array(forces),
     )
 
 

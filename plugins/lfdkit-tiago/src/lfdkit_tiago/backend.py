@@ -1,0 +1,159 @@
+"""Runtime object of the ``pybullet_tiago`` backend: runs the door task for each radius.
+
+Interface (documented on :class:`lfdkit_tiago.spec.TiagoBackendSpec`)::
+
+    TiagoDoorBackend(config: dict).execute(policy, context) -> dict[str, number | list]
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .admittance import AdmittanceParams
+from .door import DoorParams
+from .door_task import DoorRunConfig, DoorRunResult, run_door
+
+
+def _get(context: Any, name: str, default: Any = None) -> Any:
+    if context is None:
+        return default
+    if isinstance(context, Mapping):
+        return context.get(name, default)
+    return getattr(context, name, default)
+
+
+def _progress_fn(progress: Any) -> Callable[[float, str], None] | None:
+    if progress is None:
+        return None
+    if callable(progress):
+        return progress
+    note = getattr(progress, "note", None)
+    if callable(note):
+        last = {"decile": -1}
+
+        def _note(frac: float, msg: str) -> None:
+            d = int(frac * 10)
+            if d != last["decile"]:
+                last["decile"] = d
+                note(f"{100 * frac:3.0f}% {msg}")
+
+        return _note
+    return None
+
+
+def _target_from_task(task: Any) -> float | None:
+    demos = _get(task, "demonstrations")
+    value = _get(demos, "target_angle_deg")
+    return float(value) if value is not None else None
+
+
+class TiagoDoorBackend:
+    """Opens one door per configured radius; see the spec for the config keys."""
+
+    def __init__(self, config: Mapping[str, Any]) -> None:
+        self.config = dict(config)
+
+    def run_configs(self, target_deg: float) -> list[DoorRunConfig]:
+        c = self.config
+        adm = dict(c.get("admittance") or {})
+        adm.pop("stability_test", None)
+        configs = []
+        for r in c.get("door_radii", [0.55]):
+            door = DoorParams(radius=float(r), hinge_damping=c.get("hinge_damping", 3.0),
+                              hinge_friction=c.get("hinge_friction", 0.2), mass=c.get("door_mass", 8.0),
+                              handle_height=c.get("handle_height", 0.9), target_angle_deg=target_deg)
+            configs.append(DoorRunConfig(
+                door=door, admittance=AdmittanceParams(**adm) if adm else DoorRunConfig().admittance,
+                duration=c.get("duration_s", 6.0), settle=c.get("settle_s", 2.0),
+                control_hz=c.get("control_hz", 240.0), adapt_period=c.get("adapt_period_s", 0.25),
+                torso_height=c.get("torso_height", 0.2), frames=c.get("frames", 4),
+                image_size=tuple(c.get("image_size", (320, 240))), arc_retarget=c.get("arc_retarget", True),
+            ))
+        return configs
+
+    def execute(self, policy: Any, context: Any = None) -> dict[str, Any]:
+        """Run the door task(s); returns the metrics dict (see the spec docstring)."""
+        out_dir = _get(context, "out_dir")
+        out_dir = Path(out_dir) if out_dir is not None else None
+        if out_dir is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        target = self.config.get("target_angle_deg") or _target_from_task(_get(context, "task")) or 80.0
+        adapt = _get(context, "adapt")
+        progress = _progress_fn(_get(context, "progress"))
+        results: list[DoorRunResult] = []
+        configs = self.run_configs(float(target))
+        for i, cfg in enumerate(configs):
+            def prog(frac: float, msg: str, i: int = i) -> None:
+                if progress is not None:
+                    progress((i + frac) / len(configs), f"r={cfg.door.radius:g} m: {msg}")
+
+            results.append(run_door(policy, cfg, out_dir, adapt=adapt if callable(adapt) else None,
+                                    progress=prog, tag=f"_r{cfg.door.radius:g}"))
+        metrics = self._metrics(results, configs)
+        artifacts: list[str] = [f for r in results for f in r.frames]
+        if out_dir is not None:
+            artifacts += self._plots(results, configs, out_dir)
+            art = _get(context, "artifacts")
+            if isinstance(art, list):
+                for f in artifacts:
+                    try:
+                        art.append(str(Path(f).relative_to(out_dir)))
+                    except ValueError:
+                        art.append(str(f))
+        return metrics
+
+    @staticmethod
+    def _metrics(results: list[DoorRunResult], configs: list[DoorRunConfig]) -> dict[str, Any]:
+        first = results[0].metrics()
+        ticks = np.concatenate([r.tick_ms for r in results])
+        cascade = np.concatenate([r.cascade_ms for r in results])
+        errors = [abs(r.door_angle_deg - r.door_target_deg) for r in results]
+        return {
+            "door_angle_deg": first["door_angle_deg"],
+            "door_target_deg": first["door_target_deg"],
+            "door_error_deg_max": float(max(errors)),
+            "door_radii_m": [c.door.radius for c in configs],
+            "door_angle_deg_per_radius": [r.door_angle_deg for r in results],
+            "door_reached_per_radius": [bool(e < 5.0) for e in errors],
+            "door_radius_fit_m_per_radius": [r.radius_fit if r.radius_fit is not None else math.nan for r in results],
+            "ee_tracking_rmse_m": float(max(r.ee_tracking_rmse_m for r in results)),
+            "ee_tracking_rmse_m_per_radius": [r.ee_tracking_rmse_m for r in results],
+            "setpoint_tracking_rmse_m": float(max(r.setpoint_tracking_rmse_m for r in results)),
+            "peak_force_n": float(max(r.peak_force_n for r in results)),
+            "joint_limit_violations": int(sum(r.joint_limit_violations for r in results)),
+            "wbc_tick_median_ms": float(np.median(ticks)),
+            "wbc_tick_p95_ms": float(np.percentile(ticks, 95)),
+            "wbc_cascade_median_ms": float(np.median(cascade)),
+            "policy_adaptations": int(sum(r.adapted for r in results)),
+            "execute_wall_s": float(sum(r.wall_s for r in results)),
+        }
+
+    @staticmethod
+    def _plots(results: list[DoorRunResult], configs: list[DoorRunConfig], out_dir: Path) -> list[str]:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from .admittance_plot import plot_role_adaptation
+
+        fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        for r, c in zip(results, configs):
+            ax[0].plot(r.time_s, r.angle_deg, label=f"r = {c.door.radius:g} m")
+            ax[1].plot(r.time_s, r.force_n, label=f"r = {c.door.radius:g} m")
+        ax[0].axhline(configs[0].door.target_angle_deg, color="k", ls=":", label="target")
+        ax[0].set_ylabel("door angle [deg]")
+        ax[0].legend(fontsize=8)
+        ax[1].set_ylabel("|F_ext| at the hand [N]")
+        ax[1].set_xlabel("t [s]")
+        fig.tight_layout()
+        p1 = out_dir / "tiago_door_angle.png"
+        fig.savefig(p1, dpi=90)
+        plt.close(fig)
+        p2 = plot_role_adaptation(out_dir / "tiago_admittance.png", configs[0].admittance)
+        return [str(p1), str(p2)]

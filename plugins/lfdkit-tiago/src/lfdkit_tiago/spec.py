@@ -1,0 +1,119 @@
+"""Task-file spec of the ``pybullet_tiago`` backend (plumbing only: no numerics here)."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Annotated, Any, ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from lfdkit.spec.base import ComponentSpec
+from lfdkit.spec.types import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt, UnitFloat
+
+#: door radii the default scene keeps inside the right arm's workspace (opened to 80 deg), m
+DoorRadius = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.3, le=0.8)]
+
+
+class AdmittanceSpec(BaseModel):
+    """Role-adaptive admittance of the six end-effector DoF (thesis (5.35)-(5.37)).
+
+    Damping is critical-style, b = 2 zeta sqrt(m k).  The sufficient stability
+    condition (5.40) (``docs/admittance-stability.md``) is checked when the task is
+    validated: a violation is a warning, or an error with ``strict_stability: true``.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    mass: PositiveFloat = Field(5.0, description="translational virtual inertia m, kg")
+    inertia: PositiveFloat = Field(0.5, description="rotational virtual inertia, kg m^2")
+    zeta: PositiveFloat = Field(1.2, description="damping ratio (>= 1: no oscillation, (5.23))")
+    k_min: PositiveFloat = Field(60.0, description="follower (compliant) stiffness, N/m")
+    k_max: PositiveFloat = Field(600.0, description="leader (stiff) stiffness, N/m")
+    k_min_rot: PositiveFloat = Field(6.0, description="follower rotational stiffness, N m/rad")
+    k_max_rot: PositiveFloat = Field(60.0, description="leader rotational stiffness, N m/rad")
+    c1: PositiveFloat = Field(10.0, description="sigmoid steepness of the role factor (5.36)")
+    c2: UnitFloat = Field(0.5, description="sigmoid centre in psi (5.36)")
+    c3: PositiveFloat = Field(10.0, description="psi rise rate under interaction (5.37), 1/s")
+    c4: PositiveFloat = Field(0.15, description="psi decay rate without interaction (5.37), 1/s")
+    f_thresh: PositiveFloat = Field(25.0, description="force threshold of interaction, N")
+    tau_thresh: PositiveFloat = Field(6.0, description="torque threshold of interaction, N m")
+    stability_test: Literal["5.40", "profile"] = Field(
+        "5.40", description="sufficient condition checked: (5.40), or the tighter profile test")
+
+
+class TiagoBackendSpec(ComponentSpec):
+    """Simulated TIAGo (PyBullet, headless) opening doors with the learnt hand policy.
+
+    **What it does.** For each radius in ``door_radii`` a hinged, damped door is
+    built; TIAGo grasps the handle and executes the policy through the
+    role-adaptive admittance and the hierarchical QP whole-body controller
+    (joint limits > self-collision > end-effector pose > torso > elbow), until
+    the door reaches the target angle.  See ``docs/tiago.md``.
+
+    **Runtime interface** (``build()`` returns :class:`lfdkit_tiago.backend.TiagoDoorBackend`)::
+
+        metrics = backend.execute(policy, context)
+
+    ``policy.predict(Xs)`` with ``Xs (n, 1)``: phases in [0, 1]; returns an object
+    with ``.mean`` and ``.var`` of shape ``(n, 3)``: outputs ``x, z`` (m) and
+    ``theta`` (rad) of the hand relative to the grasp on the closed door (x: initial
+    pulling direction, z: in the door plane towards the hinge, theta: rotation
+    about the vertical, positive opening; the convention of
+    ``lfdkit.data.synthetic_door``).  If the policy has ``output_names``, columns
+    are picked by name.
+
+    ``context`` (object attributes or mapping keys, all optional): ``out_dir``
+    (pathlib.Path; frames and plots are written there and their names appended
+    to ``context.artifacts`` when it is a list), ``rng``, ``progress`` (a callable
+    ``progress(fraction, message)`` or an object with ``note(text)``), ``task``
+    (the target angle is read from ``task.demonstrations.target_angle_deg`` when
+    ``target_angle_deg`` is not set), and ``adapt``: a callable
+    ``adapt(phases (k,), poses (k, 3)) -> new policy`` called every
+    ``adapt_period_s`` with the hand poses observed so far (forward kinematics);
+    without it the plain policy is executed.
+
+    **Returns** a dict of numbers/lists: ``door_angle_deg``, ``door_target_deg``
+    (first radius), ``door_error_deg_max``, ``door_radii_m``,
+    ``door_angle_deg_per_radius``, ``ee_tracking_rmse_m`` (hand vs policy
+    reference, worst radius), ``peak_force_n``, ``joint_limit_violations``
+    (joint-ticks outside the hard limits, all radii), ``wbc_tick_median_ms``,
+    ``wbc_tick_p95_ms`` and a few more.
+    """
+
+    kind: ClassVar[str] = "backend"
+    type: Literal["pybullet_tiago"] = "pybullet_tiago"
+    door_radii: list[DoorRadius] = Field([0.55, 0.75], min_length=1, description="door radii to open, m (0.3-0.8)")
+    target_angle_deg: PositiveFloat | None = Field(None, lt=120, description="door target angle, deg (default: the task's)")
+    hinge_damping: NonNegativeFloat = Field(3.0, description="viscous hinge damping, N m s/rad")
+    hinge_friction: NonNegativeFloat = Field(0.2, description="Coulomb hinge friction, N m")
+    door_mass: PositiveFloat = Field(8.0, description="door panel mass, kg")
+    handle_height: PositiveFloat = Field(0.9, ge=0.7, le=1.1, description="handle height above the floor, m")
+    duration_s: PositiveFloat = Field(6.0, description="time for the policy phase 0 -> 1, s")
+    settle_s: NonNegativeFloat = Field(2.0, description="extra time after the phase reaches 1, s")
+    control_hz: PositiveFloat = Field(240.0, ge=60, le=1000, description="control and physics rate, Hz")
+    adapt_period_s: PositiveFloat = Field(0.25, description="period of online observation/adaptation, s")
+    arc_retarget: bool = Field(
+        True, description="re-target the reference onto the door arc fitted to the observed hand positions")
+    torso_height: NonNegativeFloat = Field(0.2, le=0.35, description="torso lift reference (level 4), m")
+    frames: NonNegativeInt = Field(4, description="rendered frames per radius (PNG)")
+    image_size: tuple[PositiveInt, PositiveInt] = Field((320, 240), description="frame width, height in pixels")
+    admittance: AdmittanceSpec = Field(default_factory=AdmittanceSpec, description="admittance parameters")
+    strict_stability: bool = Field(False, description="make a violated admittance stability condition an error")
+
+    @model_validator(mode="after")
+    def _check_admittance(self) -> "TiagoBackendSpec":
+        from lfdkit_tiago.admittance_stability import check_admittance_stability
+
+        problems = check_admittance_stability(self.admittance, condition=self.admittance.stability_test)
+        if problems:
+            if self.strict_stability:
+                raise ValueError("admittance: " + "; ".join(problems))
+            for msg in problems:
+                warnings.warn(f"pybullet_tiago admittance: {msg}", UserWarning, stacklevel=2)
+        return self
+
+    def build(self) -> Any:
+        from lfdkit_tiago.backend import TiagoDoorBackend
+
+        return TiagoDoorBackend(self.model_dump())
+
