@@ -46,6 +46,7 @@ from __future__ import annotations
 import copy
 import time
 from dataclasses import dataclass
+from collections.abc import Mapping
 from functools import lru_cache
 from typing import Any
 
@@ -180,10 +181,24 @@ class MostLikelyHeteroscedastic:
         return HeteroscedasticGPPolicy(base, self)
 
     def to_spec(self) -> dict:
-        return {"type": "heteroscedastic", "correlation": self.correlation.to_spec(),
+        spec = {"type": "heteroscedastic", "correlation": self.correlation.to_spec(),
                 "max_iter": self.max_iter, "tol_mean": self.tol_mean, "tol_cov": self.tol_cov,
                 "bias_correction": self.bias_correction, "predictive": self.predictive,
-                "dof": self.dof, "nugget": self.nugget}
+                "dof": self.dof, "nugget": self.nugget, "z_restarts": self.z_restarts}
+        if self.kernel is not None:
+            spec["kernel"] = self.kernel.to_spec()
+        return spec
+
+
+def _raw(kernel: Any) -> np.ndarray:
+    return np.concatenate([p.get_raw() for _, p in kernel.named_parameters()] or [np.zeros(0)])
+
+
+def _set_raw(kernel: Any, raw: np.ndarray) -> None:
+    i = 0
+    for _, p in kernel.named_parameters():
+        p.set_raw(raw[i:i + p.size])
+        i += p.size
 
 
 def _default_groups(X: np.ndarray) -> np.ndarray:
@@ -192,6 +207,18 @@ def _default_groups(X: np.ndarray) -> np.ndarray:
     g = np.zeros(X.shape[0], dtype=np.int64)
     g[starts[1:]] = 1
     return np.cumsum(g)
+
+
+def _shared_grid(X: np.ndarray, groups: np.ndarray) -> np.ndarray | None:
+    """(K, n) row indices when every demonstration (group) has the same inputs in the same order."""
+    labels = list(dict.fromkeys(groups.tolist()))
+    rows = [np.flatnonzero(groups == g) for g in labels]
+    if len(rows) < 2 or len({r.size for r in rows}) != 1:
+        return None
+    first = X[rows[0]]
+    if any(not np.array_equal(X[r], first) for r in rows[1:]):
+        return None
+    return np.stack(rows)
 
 
 class _CorrelatedGP:
@@ -370,9 +397,16 @@ class HeteroscedasticGPPolicy:
             self._zbar.append(zbar)
         return sr2
 
-    def _fit_mean(self, X, Y, sr2, rng) -> None:
-        """Step 4: the heteroscedastic GP with K_r = sigma_r sigma_r^T c."""
+    def _fit_mean(self, X, Y, sr2, rng, kernels: list | None = None) -> None:
+        """Step 4: the heteroscedastic GP with K_r = sigma_r sigma_r^T c.
+
+        ``kernels``: restore these fitted kernels of f (one per output) without optimising.
+        """
         corr = self.model.correlation
+        self._sr2_train = sr2
+        if kernels is not None:
+            self._restore_mean(X, Y, sr2, kernels)
+            return
         if corr.is_white:
             # warm start after the first iteration: previous kernel of output 0, no restarts
             prev = getattr(self, "_white", None)
@@ -382,24 +416,20 @@ class HeteroscedasticGPPolicy:
             self._corr_gps = None
             return
         self._white = None
-        same = self._groups[:, None] == self._groups[None, :]
-        C = corr(X) * same
         self._corr_gps = []
         for j in range(Y.shape[1]):
-            ys = (Y[:, j] - self._y_mean[j]) / self._y_std[j]
-            s = np.sqrt(sr2[:, j]) / self._y_std[j]
-            Kr = s[:, None] * s[None, :] * C
+            Xf, ys, Kr, nug = self._correlated_problem(X, Y, sr2, j)
             if getattr(self, "_corr_gps_prev", None):
                 # the O(N^3) path: hyperparameters of f are fitted in the first iteration only
-                gp = _CorrelatedGP(self._corr_gps_prev[j].kernel, self.model.nugget)
-                gp.fit(X, ys, Kr, False, 0, rng, self.base.maxiter)
+                gp = _CorrelatedGP(self._corr_gps_prev[j].kernel, nug)
+                gp.fit(Xf, ys, Kr, False, 0, rng, self.base.maxiter)
             else:
                 # first iteration: start from the homoscedastic fit and from the given kernel
                 # (the likelihood is multimodal: a vanishing lengthscale can be a local optimum)
                 best = None
                 for start in (self._hom.gps[j].kernel, self.base.kernel):
-                    cand = _CorrelatedGP(start.copy(), self.model.nugget)
-                    info = cand.fit(X, ys, Kr, self.base.optimize, self.base.restarts, rng, self.base.maxiter)
+                    cand = _CorrelatedGP(start.copy(), nug)
+                    info = cand.fit(Xf, ys, Kr, self.base.optimize, self.base.restarts, rng, self.base.maxiter)
                     if best is None or info["lml"] > best[0]:
                         best = (info["lml"], cand)
                     if not self.base.optimize:
@@ -407,6 +437,47 @@ class HeteroscedasticGPPolicy:
                 gp = best[1]
             self._corr_gps.append(gp)
         self._corr_gps_prev = self._corr_gps
+
+    def _restore_mean(self, X, Y, sr2, kernels: list) -> None:
+        if self.model.correlation.is_white:
+            b = self.base
+            pol = GPPolicy(kernel=kernels[0].copy(), noise=self.model.nugget, optimize=False,
+                           normalize_y=b.normalize_y, replication=b.replication,
+                           noise_bounds=(min(self.model.nugget, 1e-9), 1e5), noise_fixed=True)
+            pol.fit(X, Y, noise_var=sr2)
+            for j, k in enumerate(kernels):  # per-output kernels, refactorised
+                pol.gps[j].kernel = k
+                pol.gps[j].fit_posterior()
+            self._white = pol
+            return
+        self._corr_gps = []
+        for j, k in enumerate(kernels):
+            Xf, ys, Kr, nug = self._correlated_problem(X, Y, sr2, j)
+            gp = _CorrelatedGP(k, nug)
+            gp.fit(Xf, ys, Kr, False, 0, np.random.default_rng(0), 1)
+            self._corr_gps.append(gp)
+
+    def _correlated_problem(self, X, Y, sr2, j):
+        """(inputs, targets, noise matrix, nugget) of the SE-correlated GP of output ``j``.
+
+        When every demonstration has the same input grid (e.g. after alignment), the noise is
+        the same per-demonstration block ``B = K_r,grid + nugget I`` for each of the K
+        demonstrations, and the GP on all N samples is exactly (up to a constant in the
+        likelihood) the GP on the grid with target the mean over demonstrations and noise
+        covariance ``B / K``: ``O(n^3)`` instead of ``O(N^3)``.
+        """
+        corr = self.model.correlation
+        ys = (Y[:, j] - self._y_mean[j]) / self._y_std[j]
+        s = np.sqrt(sr2[:, j]) / self._y_std[j]
+        nug = self.model.nugget
+        grid = _shared_grid(X, self._groups)
+        if grid is not None:
+            Xg = X[grid[0]]
+            sg = s[grid[0]]
+            B = sg[:, None] * sg[None, :] * corr(Xg) + nug * np.eye(Xg.shape[0])
+            return Xg, ys[grid].mean(axis=0), B / grid.shape[0], 0.0
+        same = self._groups[:, None] == self._groups[None, :]
+        return X, ys, s[:, None] * s[None, :] * corr(X) * same, nug
 
     # ------------------------------------------------------------------ predict
     def log_task_variance(self, Xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -461,6 +532,10 @@ class HeteroscedasticGPPolicy:
         """
         if not self._fitted:
             raise RuntimeError("HeteroscedasticGPPolicy.predict before fit")
+        if isinstance(Xs, Mapping):  # name -> values, encoded with the pipeline's input schema
+            from lfdkit.inputs import as_design
+
+            Xs = as_design(self, Xs)
         Xs = np.asarray(Xs, dtype=np.float64)
         Xs = Xs[:, None] if Xs.ndim == 1 else Xs
         g = self._predict_gauss(Xs, full_cov)
@@ -498,3 +573,72 @@ class HeteroscedasticGPPolicy:
 
     def copy(self) -> "HeteroscedasticGPPolicy":
         return copy.deepcopy(self)
+
+    # ----------------------------------------------------------- save/load
+    def save(self, directory: Any) -> Any:
+        """Write ``policy.json`` and ``arrays.npz`` (no pickle); :func:`lfdkit.load_policy` reads them.
+
+        Saved: the training data, the log-variance data and the fitted hyperparameters (exact raw
+        values), so that the reloaded policy predicts the same without re-running Algorithm 4.
+        """
+        import json
+
+        from lfdkit.persist import write_policy
+
+        if not self._fitted:
+            raise RuntimeError("HeteroscedasticGPPolicy.save before fit")
+        m = self._Y.shape[1]
+        arrays: dict[str, np.ndarray] = {"X": self._X, "Y": self._Y, "groups": self._groups,
+                                         "y_mean": self._y_mean, "y_std": self._y_std, "nu_u": self._nu_u,
+                                         "sr2_train": self._sr2_train}
+        outputs = []
+        for j in range(m):
+            zgp = self._zgps[j]
+            arrays[f"z_X_{j}"] = zgp.X.numpy()
+            arrays[f"z_y_{j}"] = zgp.y.numpy()
+            arrays[f"z_raw_kernel_{j}"] = _raw(zgp.kernel)
+            if zgp.noise_var is not None:
+                arrays[f"z_noise_var_{j}"] = zgp.noise_var.numpy()
+            if zgp.noise is not None:
+                arrays[f"z_raw_noise_{j}"] = zgp.noise.get_raw()
+            fk = self._white.gps[j].kernel if self._white is not None else self._corr_gps[j].kernel
+            arrays[f"f_raw_kernel_{j}"] = _raw(fk)
+            outputs.append({"kernel": fk.to_spec(), "z_kernel": zgp.kernel.to_spec(), "z_mean": self._zbar[j]})
+        meta = {"policy": self.to_spec(), "outputs": outputs,
+                "shapes": {"N": int(self._X.shape[0]), "input_dim": self.input_dim, "output_dim": m},
+                "fit_info": json.loads(json.dumps(self.fit_info, default=float))}
+        return write_policy(directory, meta, arrays)
+
+    def load_state(self, meta: dict, arrays: dict, build_kernel: Any) -> None:
+        """Restore a fitted state written by :meth:`save` (called by ``lfdkit.load_policy``)."""
+        X = np.asarray(arrays["X"], dtype=np.float64)
+        Y = np.asarray(arrays["Y"], dtype=np.float64)
+        self._X, self._Y = X, Y
+        self._groups = np.asarray(arrays["groups"])
+        self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
+        self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)
+        self._nu_u = np.asarray(arrays["nu_u"], dtype=np.float64)
+        self._reps = find_replicates(X)
+        self._zgps, self._zbar = [], []
+        for j, out in enumerate(meta["outputs"]):
+            kz = build_kernel(out["z_kernel"])
+            _set_raw(kz, np.asarray(arrays[f"z_raw_kernel_{j}"]))
+            noise = None
+            if f"z_raw_noise_{j}" in arrays:
+                noise = Parameter(0.5)
+                noise.set_raw(np.asarray(arrays[f"z_raw_noise_{j}"]))
+            gp = ExactGP(kz, noise=noise, replication="off" if noise is None else "auto")
+            gp.set_data(arrays[f"z_X_{j}"], arrays[f"z_y_{j}"], noise_var=arrays.get(f"z_noise_var_{j}"))
+            gp.fit_posterior()
+            self._zgps.append(gp)
+            self._zbar.append(float(out["z_mean"]))
+        kernels = []
+        for j, out in enumerate(meta["outputs"]):
+            k = build_kernel(out["kernel"])
+            _set_raw(k, np.asarray(arrays[f"f_raw_kernel_{j}"]))
+            kernels.append(k)
+        sr2 = np.asarray(arrays["sr2_train"], dtype=np.float64)
+        self._white, self._corr_gps = None, None
+        self._fit_mean(X, Y, sr2, np.random.default_rng(0), kernels=kernels)
+        self.fit_info = dict(meta.get("fit_info", {}))
+        self._fitted = True

@@ -96,8 +96,12 @@ def _demos(K=5, T=30, seed=1):
     return X, np.concatenate(Y)[:, None], np.repeat(np.arange(K), T)
 
 
-def test_se_correlated_noise_matches_the_closed_form():
+@pytest.mark.parametrize("ragged", [False, True])
+def test_se_correlated_noise_matches_the_closed_form(ragged):
+    """Shared grid (reduced O(n^3) path) and ragged demonstrations (full O(N^3) path)."""
     X, Y, groups = _demos()
+    if ragged:
+        X, Y, groups = X[:-1], Y[:-1], groups[:-1]
     pol = het_policy(max_iter=2, predictive="gaussian",
                      correlation={"type": "se", "lengthscale": 0.3}).fit(X, Y, groups=groups)
     xs = np.linspace(0, 1, 9)[:, None]
@@ -179,3 +183,18 @@ def test_specs():
                 {"type": "heteroscedastic", "correlation": {"type": "matern"}}):
         with pytest.raises(lfdkit.errors.SpecError):
             lfdkit.build("uncertainty", bad)
+
+
+@pytest.mark.parametrize("correlation", [{"type": "white"}, {"type": "se", "lengthscale": 0.3}])
+def test_save_and_load_round_trip(tmp_path, correlation):
+    X, Y, groups = _demos(K=4, T=12)
+    pol = het_policy(max_iter=2, correlation=correlation).fit(X, Y, groups=groups)
+    xs = np.linspace(0, 1, 7)[:, None]
+    before = pol.predict(xs, full_cov=True)
+    pol.save(tmp_path / "policy")
+    again = lfdkit.load_policy(tmp_path / "policy")
+    assert isinstance(again, HeteroscedasticGPPolicy)
+    after = again.predict(xs, full_cov=True)
+    np.testing.assert_allclose(after.mean, before.mean, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(after.cov, before.cov, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(after.dof, before.dof, rtol=1e-9)
