@@ -90,3 +90,19 @@ def test_redundant_equalities_keep_the_null_space():
     b = FixedTask("b", J=np.eye(N)[1:4], xd=[9.0, 0.3, 0.4])
     res = HierarchicalQP(N, [[a], [b]]).solve(WbcState(q=np.zeros(N)))
     np.testing.assert_allclose(res.qdot[:4], [0.1, 0.2, 0.3, 0.4], atol=1e-4)
+
+
+def test_baselines_agree_with_the_cascade_when_tasks_are_compatible():
+    from lfdkit_tiago.wbc.baselines import WeightedQP, nullspace_projection
+
+    rng = np.random.default_rng(5)
+    lim = JointLimitTask(-10 * np.ones(N), 10 * np.ones(N), 50 * np.ones(N))
+    a = FixedTask("a", J=rng.normal(size=(3, N)), xd=rng.normal(size=3))
+    b = FixedTask("b", J=rng.normal(size=(2, N)), xd=rng.normal(size=2))
+    state = WbcState(q=np.zeros(N))
+    casc = HierarchicalQP(N, [[lim], [a], [b]], eps=1e-8).solve(state).qdot
+    ns = nullspace_projection([a, b], state, N, damping=1e-8)
+    wq = WeightedQP(N, [lim], [(a, 1e4), (b, 1.0)], eps=1e-8).solve(state)
+    for qd in (casc, ns, wq):  # 5 rows on 8 joints: every method meets both tasks
+        np.testing.assert_allclose(a.J @ qd, a.xd, atol=1e-4)
+        np.testing.assert_allclose(b.J @ qd, b.xd, atol=1e-4)

@@ -120,8 +120,11 @@ class PolicyGrid:
 
 
 def _render(cid: int, path: Path, size: tuple[int, int], target: np.ndarray) -> str:
+    """Headless TinyRenderer frame of the scene, seen from the front-left, saved as PNG."""
     w, h = size
-    view = p.computeViewMatrixFromYawPitchRoll(target.tolist(), 2.3, 235.0, -25.0, 0.0, 2, physicsClientId=cid)
+    look = (0.5 * np.asarray(target)).tolist()
+    look[2] = 0.75
+    view = p.computeViewMatrixFromYawPitchRoll(look, 2.5, 15.0, -28.0, 0.0, 2, physicsClientId=cid)
     proj = p.computeProjectionMatrixFOV(55.0, w / h, 0.05, 10.0, physicsClientId=cid)
     img = p.getCameraImage(w, h, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=cid)
     rgb = np.reshape(np.asarray(img[2], dtype=np.uint8), (h, w, 4))[:, :, :3]
@@ -184,7 +187,8 @@ class WristForceEstimator:
 def run_door(policy: Any, cfg: DoorRunConfig, out_dir: Path | None = None,
              adapt: Callable[[np.ndarray, np.ndarray], Any] | None = None,
              progress: Callable[[float, str], None] | None = None, tag: str = "",
-             debug: Callable[[dict], None] | None = None) -> DoorRunResult:
+             debug: Callable[[dict], None] | None = None,
+             on_tick: Callable[[UpperBodyController], None] | None = None) -> DoorRunResult:
     """Open the door of ``cfg.door`` with ``policy``; see the module docstring.
 
     Args:
@@ -192,16 +196,19 @@ def run_door(policy: Any, cfg: DoorRunConfig, out_dir: Path | None = None,
         out_dir: where the rendered frames go (None: no frames).
         adapt: ``adapt(phases (k,), poses (k, 3)) -> new policy``; None: plain policy.
         progress: ``progress(fraction, message)``.
+        debug: called every 48 ticks with a dict of internals; on_tick: called after
+            every control tick with the controller (its ``last_state`` is this tick's
+            WBC state; used by ``benchmarks/wbc.py`` to time other solvers on it).
     """
     wall0 = time.perf_counter()
     cid = connect()
     try:
-        return _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug)
+        return _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug, on_tick)
     finally:
         p.disconnect(cid)
 
 
-def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None) -> DoorRunResult:
+def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_tick=None) -> DoorRunResult:
     dt = 1.0 / cfg.control_hz
     p.setTimeStep(dt, physicsClientId=cid)
     plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
@@ -286,6 +293,8 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None) -> 
         p0, R0, tw0 = adm.setpoint(p_d, R_d, tw_d)
         ctrl.set_ee_target(p0, R0, tw0)
         qd, _res, timing = ctrl.tick()
+        if on_tick is not None:
+            on_tick(ctrl)
         sim.command_velocity(qd, dt)
         door.apply_damping()
         p.stepSimulation(physicsClientId=cid)

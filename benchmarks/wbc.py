@@ -1,0 +1,109 @@
+"""Time per control tick of TIAGo's whole-body controller over 1000 ticks of the door task.
+
+Compared on the *same* WBC state at every tick of one door-opening run (PyBullet,
+headless, door radius 0.55 m, 240 Hz):
+
+* ``cascade5``: the 5-level hierarchical QP cascade of thesis 5.16-5.19 / Algorithm 2
+  (joint limits > self-collision > 6-DoF end-effector pose > torso > elbow), cvxpy
+  formulation canonicalised once, Clarabel solvers updated in place (lfdkit's fast path);
+* ``cascade5_cvxpy``: the same cascade solved level by level through cvxpy's
+  ``Problem.solve(solver=CLARABEL)`` (on every 10th tick: it is slow);
+* ``nullspace``: the closed-form null-space projection (5.13)-(5.14) of the three
+  equality tasks, velocities clipped to the limit box;
+* ``weighted_qp``: one QP, weights 1e4 / 1e2 / 1 on the pose / torso / elbow tasks,
+  limits and collisions hard.
+
+The robot itself is driven by the door task's own 6-level cascade (its pose level is
+split into position+tilt and yaw, see docs/tiago.md); ``door_tick`` is that whole tick
+(sensing + kinematics + cascade).  Ends with one JSON line of figures (milliseconds).
+
+    python benchmarks/wbc.py [--ticks 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins" / "lfdkit-tiago" / "src"))
+
+from lfdkit_tiago.door import DoorParams  # noqa: E402
+from lfdkit_tiago.door_task import AnalyticDoorPolicy, DoorRunConfig, run_door  # noqa: E402
+from lfdkit_tiago.kinematics import N_DOF  # noqa: E402
+from lfdkit_tiago.wbc.baselines import WeightedQP, nullspace_projection  # noqa: E402
+from lfdkit_tiago.wbc.cascade import HierarchicalQP  # noqa: E402
+from lfdkit_tiago.wbc.tasks import PoseTask  # noqa: E402
+
+
+def _stats(ms: list[float]) -> dict[str, float]:
+    a = np.asarray(ms)
+    return {"median_ms": round(float(np.median(a)), 3), "p95_ms": round(float(np.percentile(a, 95)), 3), "n": int(a.size)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ticks", type=int, default=1000)
+    args = ap.parse_args()
+    hz = 240.0
+    duration = args.ticks / hz
+    cfg = DoorRunConfig(door=DoorParams(radius=0.55), duration=0.85 * duration, settle=0.15 * duration + 0.01,
+                        control_hz=hz, frames=0, stop_at_target=False)
+    times: dict[str, list[float]] = {"cascade5": [], "cascade5_cvxpy": [], "nullspace": [], "weighted_qp": []}
+    ee_res: dict[str, list[float]] = {k: [] for k in times}
+    solvers: dict[str, object] = {}
+    count = {"k": 0}
+
+    def on_tick(ctrl) -> None:
+        if not solvers:
+            pose = PoseTask(N_DOF, kp=ctrl.pose.kp, kr=ctrl.pose.kr)
+            solvers["pose"] = pose
+            levels = [[ctrl.limits], [ctrl.collision], [pose], [ctrl.torso], [ctrl.elbow]]
+            solvers["cascade5"] = HierarchicalQP(N_DOF, levels)
+            solvers["cascade5_cvxpy"] = HierarchicalQP(N_DOF, levels, use_cvxpy_solve=True)
+            solvers["weighted_qp"] = WeightedQP(N_DOF, [ctrl.limits, ctrl.collision],
+                                                [(pose, 1e4), (ctrl.torso, 1e2), (ctrl.elbow, 1.0)])
+        pose = solvers["pose"]
+        pose.p_ref, pose.R_ref, pose.twist_ff = ctrl.pose.p_ref, ctrl.pose.R_ref, ctrl.pose.twist_ff
+        st = ctrl.last_state
+        rows = pose.rows(st)
+
+        def timed(name, fn):
+            t0 = time.perf_counter()
+            qd = fn()
+            times[name].append(1e3 * (time.perf_counter() - t0))
+            ee_res[name].append(float(np.linalg.norm(rows.eq_J @ qd - rows.eq_xd)))
+
+        timed("cascade5", lambda: solvers["cascade5"].solve(st).qdot)
+        if count["k"] % 10 == 0:
+            timed("cascade5_cvxpy", lambda: solvers["cascade5_cvxpy"].solve(st).qdot)
+        lim = ctrl.limits.rows(st)
+        timed("nullspace", lambda: nullspace_projection([pose, ctrl.torso, ctrl.elbow], st, N_DOF,
+                                                        -lim.ineq_b[N_DOF:], lim.ineq_b[:N_DOF]))
+        timed("weighted_qp", lambda: solvers["weighted_qp"].solve(st))
+        count["k"] += 1
+
+    t0 = time.perf_counter()
+    res = run_door(AnalyticDoorPolicy(0.55), cfg, None, on_tick=on_tick)
+    wall = time.perf_counter() - t0
+    out = {name: _stats(v) | {"ee_residual_mean": round(float(np.mean(ee_res[name])), 5)} for name, v in times.items()}
+    out["door_tick"] = _stats(list(res.tick_ms))
+    out["door_cascade6"] = _stats(list(res.cascade_ms))
+    out["ticks"] = int(res.ticks)
+    out["door_angle_deg"] = round(res.door_angle_deg, 2)
+    out["loadavg_1min"] = round(os.getloadavg()[0], 2)
+    out["cpus"] = os.cpu_count()
+    out["wall_s"] = round(wall, 1)
+    for name in times:
+        print(f"{name:16s} median {out[name]['median_ms']:7.3f} ms  p95 {out[name]['p95_ms']:7.3f} ms  "
+              f"EE residual {out[name]['ee_residual_mean']:.2e}", file=sys.stderr)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
