@@ -3,17 +3,20 @@
 Three data sets, one output each, kernel SE + homoscedastic noise with normalised outputs for
 every library (scikit-learn: ``ConstantKernel * RBF + WhiteKernel``, ``normalize_y=True``;
 GPyTorch: ``ScaleKernel(RBFKernel)`` + ``GaussianLikelihood`` on standardised y), the same
-starting hyperparameters (lengthscale 0.1 per input, variance 1, noise 0.01):
+starting hyperparameters (variance 1, noise 0.01, lengthscales per data set below, in input units):
 
 (a) ``eq6113``: thesis eq. (6.113), N = 1969 samples at n = 40 unique inputs on [0, 10]. The
     extracted equation is garbled; our reading: mean 5 sin(4 pi x / 10 - pi / 4), noise variance
     exp(-0.3 x) / (1 + exp(-0.5 x)) + 0.5 / (1 + exp((5 - x) / 2)). Test: 500 fresh draws.
+    Starting lengthscale 1.
 (b) ``letters``: LASA GShape demos 0-4 scaled to sizes 2-6 (heights 16-48 mm, as
     ``lfdkit.data.letters``), each resampled to 100 samples; inputs (phase, size), output x (mm):
-    N = 2500, n = 500. Test: demos 5 and 6 at the same sizes (1000 points).
+    N = 2500, n = 500. Test: demos 5 and 6 at the same sizes (1000 points). Starting
+    lengthscales 0.1 (phase) and 1 (size).
 (c) ``lasa7000``: LASA GShape, all 7 demonstrations x 1000 samples; input phase, output x (mm):
     N = 7000, n = 1000. Test: the 7 demonstrations linearly interpolated at 500 phases midway
     between the training grid points (interpolation; the data has only 7 demonstrations).
+    Starting lengthscale 0.1.
 
 Phases are the sample index / (samples - 1), identical across demonstrations, so replicated
 inputs are exactly equal (the replicated path needs exact equality).
@@ -49,7 +52,7 @@ from lfdkit.gp.kernels import SE
 from lfdkit.gp.replication import find_replicates
 from lfdkit.policies.gp import GPPolicy
 
-LS0, VAR0, NOISE0 = 0.1, 1.0, 0.01
+VAR0, NOISE0 = 1.0, 0.01
 
 
 def log(msg: str) -> None:
@@ -85,7 +88,8 @@ def data_eq6113(seed: int = 0) -> dict[str, Any]:
     y = mean(x) + np.sqrt(var(x)) * rng.standard_normal(x.size)
     xs = rng.uniform(0, 10, 500)
     ys = mean(xs) + np.sqrt(var(xs)) * rng.standard_normal(xs.size)
-    return {"X": x[:, None], "y": y, "Xs": xs[:, None], "ys": ys, "noise_var": var(x), "noise_var_s": var(xs)}
+    return {"X": x[:, None], "y": y, "Xs": xs[:, None], "ys": ys, "noise_var": var(x), "noise_var_s": var(xs),
+            "ls0": 1.0}
 
 
 def _lasa_x(demos, n_samples=None):
@@ -115,7 +119,7 @@ def data_letters() -> dict[str, Any]:
 
     X, y = build(range(5))
     Xs, ys = build([5, 6])
-    return {"X": X, "y": y, "Xs": Xs, "ys": ys}
+    return {"X": X, "y": y, "Xs": Xs, "ys": ys, "ls0": [0.1, 1.0]}
 
 
 def data_lasa7000() -> dict[str, Any]:
@@ -126,17 +130,16 @@ def data_lasa7000() -> dict[str, Any]:
     y = np.concatenate([d["x"] for d in demos])
     Xs = np.concatenate([mid] * 7)[:, None]
     ys = np.concatenate([np.interp(mid, phase, d["x"]) for d in demos])
-    return {"X": X, "y": y, "Xs": Xs, "ys": ys}
+    return {"X": X, "y": y, "Xs": Xs, "ys": ys, "ls0": 0.1}
 
 
 CASES = {"a": ("eq6113", data_eq6113), "b": ("letters", data_letters), "c": ("lasa7000", data_lasa7000)}
 
 
 # ------------------------------------------------------------------ lfdkit
-def lfdkit_lml_grad(X, y, replicated: bool, repeats: int) -> tuple[float, float, np.ndarray]:
+def lfdkit_lml_grad(X, y, ls0, replicated: bool, repeats: int) -> tuple[float, float, np.ndarray]:
     ys = (y - y.mean()) / y.std()
-    d = X.shape[1]
-    k = SE([LS0] * d if d > 1 else LS0, VAR0)
+    k = SE(ls0, VAR0)
     noise = torch.tensor(NOISE0, dtype=torch.float64, requires_grad=True)
     rep = find_replicates(X) if replicated else None
     out: dict[str, Any] = {}
@@ -150,9 +153,8 @@ def lfdkit_lml_grad(X, y, replicated: bool, repeats: int) -> tuple[float, float,
     return t, out["v"], out["g"]
 
 
-def lfdkit_fit(X, y, Xs, ys, replication: str, noise_var=None, noise_var_s=None) -> dict[str, Any]:
-    d = X.shape[1]
-    pol = GPPolicy(SE([LS0] * d if d > 1 else LS0, VAR0), noise=NOISE0, restarts=0, replication=replication)
+def lfdkit_fit(X, y, Xs, ys, ls0, replication: str, noise_var=None, noise_var_s=None) -> dict[str, Any]:
+    pol = GPPolicy(SE(ls0, VAR0), noise=NOISE0, restarts=0, replication=replication)
     t = time.perf_counter()
     pol.fit(X, y, noise_var=None if noise_var is None else noise_var[:, None])
     fit_t = time.perf_counter() - t
@@ -182,15 +184,14 @@ def _capped_lbfgsb(maxfun: int, counter: dict[str, int]):
     return opt
 
 
-def sklearn_run(X, y, Xs, ys, repeats: int, do_fit: bool, maxfun: int | None = None,
+def sklearn_run(X, y, Xs, ys, ls0, repeats: int, do_fit: bool, maxfun: int | None = None,
                 at: dict[str, Any] | None = None) -> dict[str, Any]:
     """scikit-learn timings; ``maxfun`` caps its optimiser (then fit_s is a lower bound of its
     real fit time); ``at`` (lfdkit's learnt kernel spec and noise) adds sklearn's NLPD there."""
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process import kernels as skk
 
-    d = X.shape[1]
-    kern = skk.ConstantKernel(VAR0) * skk.RBF([LS0] * d if d > 1 else LS0) + skk.WhiteKernel(NOISE0)
+    kern = skk.ConstantKernel(VAR0) * skk.RBF(ls0) + skk.WhiteKernel(NOISE0)
     out: dict[str, Any] = {}
     gp0 = GaussianProcessRegressor(kern, normalize_y=True, optimizer=None, alpha=0.0).fit(X, y)
     out["lml_grad_s"] = best_time(lambda: gp0.log_marginal_likelihood(gp0.kernel_.theta, eval_gradient=True), repeats)
@@ -222,7 +223,7 @@ def sklearn_run(X, y, Xs, ys, repeats: int, do_fit: bool, maxfun: int | None = N
 
 
 # ----------------------------------------------------------------- GPyTorch
-def gpytorch_run(X, y, Xs, ys, iters: int, repeats: int) -> dict[str, Any]:
+def gpytorch_run(X, y, Xs, ys, ls0, iters: int, repeats: int) -> dict[str, Any]:
     import gpytorch
 
     mu, sd = y.mean(), y.std()
@@ -241,7 +242,7 @@ def gpytorch_run(X, y, Xs, ys, iters: int, repeats: int) -> dict[str, Any]:
 
     lik = gpytorch.likelihoods.GaussianLikelihood()
     model = Model(x, t_y, lik).double()
-    model.covar_module.base_kernel.lengthscale = LS0
+    model.covar_module.base_kernel.lengthscale = torch.as_tensor(ls0, dtype=torch.float64)
     model.covar_module.outputscale = VAR0
     lik.noise = NOISE0
     mll = gpytorch.mlls.ExactMarginalLogLikelihood(lik, model)
@@ -278,14 +279,14 @@ def gpytorch_run(X, y, Xs, ys, iters: int, repeats: int) -> dict[str, Any]:
 def run_case(key: str, args: argparse.Namespace) -> dict[str, Any]:
     name, make = CASES[key]
     data = make()
-    X, y, Xs, ys = data["X"], data["y"], data["Xs"], data["ys"]
+    X, y, Xs, ys, ls0 = data["X"], data["y"], data["Xs"], data["ys"], data["ls0"]
     rep = find_replicates(X)
     N, n = X.shape[0], rep.n
     log(f"[{name}] N={N} n={n} d={X.shape[1]}")
     res: dict[str, Any] = {"N": N, "n": n, "d": X.shape[1]}
     big = N > 3000
-    t_rep, v_rep, g_rep = lfdkit_lml_grad(X, y, True, args.repeats)
-    t_full, v_full, g_full = lfdkit_lml_grad(X, y, False, 1 if big else args.repeats)
+    t_rep, v_rep, g_rep = lfdkit_lml_grad(X, y, ls0, True, args.repeats)
+    t_full, v_full, g_full = lfdkit_lml_grad(X, y, ls0, False, 1 if big else args.repeats)
     res["lfdkit_lml_grad_s"] = {"replicated": t_rep, "full": t_full, "speedup": t_full / t_rep}
     res["replicated_vs_full_rel_diff"] = {
         "lml": abs(v_rep - v_full) / abs(v_full),
@@ -293,23 +294,23 @@ def run_case(key: str, args: argparse.Namespace) -> dict[str, Any]:
     }
     log(f"[{name}] lfdkit LML+grad: replicated {t_rep:.4f} s, full {t_full:.3f} s, x{t_full / t_rep:.0f}; "
         f"rel diff lml {res['replicated_vs_full_rel_diff']['lml']:.1e} grad {res['replicated_vs_full_rel_diff']['grad']:.1e}")
-    fr = lfdkit_fit(X, y, Xs, ys, "auto")
+    fr = lfdkit_fit(X, y, Xs, ys, ls0, "auto")
     res["lfdkit_replicated"] = {k: v for k, v in fr.items() if k not in ("mean", "var")}
     log(f"[{name}] lfdkit fit (replicated) {fr['fit_s']:.2f} s, NLPD {fr['nlpd']:.4f}, {fr['kernel']} noise {fr['noise']:.3g}")
     if N <= args.full_fit_max_n:
-        ff = lfdkit_fit(X, y, Xs, ys, "off")
+        ff = lfdkit_fit(X, y, Xs, ys, ls0, "off")
         res["lfdkit_full"] = {k: v for k, v in ff.items() if k not in ("mean", "var")}
         res["lfdkit_full"]["pred_rel_diff_vs_replicated"] = float(
             max(np.max(np.abs(ff["mean"] - fr["mean"])) / np.max(np.abs(ff["mean"])),
                 np.max(np.abs(ff["var"] - fr["var"]) / ff["var"])))
         log(f"[{name}] lfdkit fit (full) {ff['fit_s']:.2f} s, NLPD {ff['nlpd']:.4f}")
     if "noise_var" in data:
-        fh = lfdkit_fit(X, y, Xs, ys, "auto", data["noise_var"], data["noise_var_s"])
+        fh = lfdkit_fit(X, y, Xs, ys, ls0, "auto", data["noise_var"], data["noise_var_s"])
         res["lfdkit_replicated_true_noise"] = {k: v for k, v in fh.items() if k not in ("mean", "var")}
         log(f"[{name}] lfdkit fit with the true per-sample noise variances {fh['fit_s']:.2f} s, NLPD {fh['nlpd']:.4f}")
     if not args.no_sklearn:
         cap = args.sklearn_maxfun if big else None
-        sk = sklearn_run(X, y, Xs, ys, 1 if big else args.repeats, do_fit=True, maxfun=cap,
+        sk = sklearn_run(X, y, Xs, ys, ls0, 1 if big else args.repeats, do_fit=True, maxfun=cap,
                          at=fr if big else None)
         res["sklearn"] = sk
         log(f"[{name}] sklearn LML+grad {sk['lml_grad_s']:.3f} s, fit {sk['fit_s']:.2f} s "
@@ -317,7 +318,7 @@ def run_case(key: str, args: argparse.Namespace) -> dict[str, Any]:
             f"{sk.get('at_lfdkit_optimum')}")
         res["fit_speedup_vs_sklearn"] = sk["fit_s"] / fr["fit_s"]
     if not args.no_gpytorch:
-        gt = gpytorch_run(X, y, Xs, ys, args.gpytorch_iters, 1 if big else args.repeats)
+        gt = gpytorch_run(X, y, Xs, ys, ls0, args.gpytorch_iters, 1 if big else args.repeats)
         res["gpytorch"] = gt
         log(f"[{name}] gpytorch LML+grad {gt['lml_grad_s']:.3f} s, fit {gt['fit_s']:.2f} s ({gt['iters']} Adam), NLPD {gt['nlpd']:.4f}")
     return res
