@@ -40,7 +40,8 @@ the single-output ones.
 
 Units: a derivative is in output units per input unit. With the phase input s = t / T of a
 demonstration of duration T, a velocity dy/dt (e.g. LASA's dx, dy in mm/s) becomes
-dy/ds = T * dy/dt (mm per unit phase).
+dy/ds = T * dy/dt (mm per unit phase); in general dy/du = dy/dt * dt/du
+(:func:`time_to_input_derivative`, e.g. with t the ``source_time`` of a DTW-aligned demonstration).
 """
 
 from __future__ import annotations
@@ -401,7 +402,33 @@ class DerivativeGP(ExactGP):
         return self.predict(augment(Xs, order), full_cov=full_cov)
 
 
+def time_to_input_derivative(dydt: np.ndarray, t: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Chain rule for derivative data: dy/du = dy/dt * dt/du, per sample.
+
+    Args:
+        dydt: (T,) or (T, k) time derivatives of a demonstration (e.g. LASA ``dx``, mm/s).
+        t: (T,) the times at which ``dydt`` holds, s: the recording time (for a demonstration
+            warped by DTW, its ``source_time`` channel).
+        u: (T,) the policy input the derivative must refer to, strictly increasing: the phase
+            s = (t - t0) / T of the demonstration (then dt/du = T exactly on a uniform grid),
+            the common phase of aligned demonstrations, or the time itself (dt/du = 1).
+
+    Returns:
+        dy/du with the shape of ``dydt`` (units of y per unit of u), dt/du by ``np.gradient``
+        (second order in the interior, exact for t linear in u).
+    """
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    u = np.asarray(u, dtype=np.float64).reshape(-1)
+    v = np.asarray(dydt, dtype=np.float64)
+    if t.shape != u.shape or v.shape[0] != t.shape[0] or t.size < 2:
+        raise ValueError(f"dydt {v.shape}, t {t.shape} and u {u.shape} need the same number (>= 2) of samples")
+    if np.any(np.diff(u) <= 0):
+        raise ValueError("the input u must be strictly increasing along the demonstration (dt/du is undefined otherwise)")
+    dtdu = np.gradient(t, u)
+    return v * (dtdu[:, None] if v.ndim == 2 else dtdu)
+
+
 __all__ = [
     "DERIVATIVE_RULES", "VALUE", "DerivativeGP", "DerivativeKernel", "augment", "depends_on", "derivative_cov",
-    "register_derivative_rule",
+    "register_derivative_rule", "time_to_input_derivative",
 ]

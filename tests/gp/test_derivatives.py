@@ -207,3 +207,18 @@ def test_bad_inputs():
         gp.set_observations(x, y, dX=dx, dy=dy, dims=1)
     with pytest.raises(ValueError, match="shape"):
         gp.set_observations(x, y, dX=dx[:2], dy=dy)
+
+
+def test_time_to_input_derivative():
+    from lfdkit.gp.derivatives import time_to_input_derivative
+
+    T = 2.5
+    t = np.linspace(0.0, T, 201)
+    s = t / T
+    v = np.c_[np.cos(t), -np.sin(t)]  # d/dt of (sin t, cos t)
+    np.testing.assert_allclose(time_to_input_derivative(v, t, s), T * v, rtol=1e-12)
+    u = s + 0.2 * np.sin(np.pi * s) / np.pi  # a monotone warp of the phase
+    y = np.sin(t)
+    np.testing.assert_allclose(time_to_input_derivative(v[:, 0], t, u)[1:-1], np.gradient(y, u)[1:-1], rtol=1e-3, atol=2e-4)
+    with pytest.raises(ValueError, match="increasing"):
+        time_to_input_derivative(v, t, np.r_[s[:100], s[99:-1]])
