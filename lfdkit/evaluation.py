@@ -88,15 +88,16 @@ def _train_test(ctx: RunContext, spec: Any, prefix: str) -> None:
     ctx.details["split"] = {"train": train.names, "test": test.names}
 
 
-def _matches(d: Any, selector: dict[str, list[Any]]) -> bool:
+def matches(d: Any, selector: dict[str, list[Any]]) -> bool:
+    """Whether every attribute named in ``selector`` has one of its listed values in ``d``."""
     return all(d.attrs.get(k) in vals for k, vals in selector.items())
 
 
 def _named_splits(ctx: RunContext) -> None:
     """Each ``evaluate.splits`` entry: fit on its train part, test on its test part."""
     for name, split in ctx.task.evaluate.splits.items():
-        train = ctx.dataset.filter(lambda d, s=split.train: _matches(d, s))
-        test = ctx.dataset.filter(lambda d, s=split.test: _matches(d, s))
+        train = ctx.dataset.filter(lambda d, s=split.train: matches(d, s))
+        test = ctx.dataset.filter(lambda d, s=split.test: matches(d, s))
         if len(train) == 0 or len(test) == 0:
             part = "train" if len(train) == 0 else "test"
             raise DataError(f"evaluate.splits.{name}.{part}: no demonstration matches {getattr(split, part)}")
@@ -119,8 +120,40 @@ def _with_variants(protocol: Callable[[RunContext, Any, str], None]) -> Callable
     return run
 
 
+def online_adaptation(ctx: RunContext) -> None:
+    """For each held-out demonstration (``evaluate.holdout``): at every ``step`` phase samples,
+    condition the learnt policy on the motion observed so far (via-points) and measure the MSPE
+    (thesis 6.114) of the rest against the truth, demonstrations-only vs adaptive; reports the
+    final-third MSPEs and their ratio. Options: ``step`` (samples, default 5), ``via_variance``
+    (output units squared, default 1e-6), ``max_obs`` (default 200)."""
+    from lfdkit.adaptation.online import online_adaptation_mspe
+
+    if ctx.holdout is None:
+        raise DataError("evaluate: online_adaptation needs held-out demonstrations (evaluate.holdout)")
+    opts = ctx.task.evaluate.options
+    runs = []
+    for d in ctx.progress.track(list(ctx.holdout), "online adaptation"):
+        X, Y = ctx.design(Dataset([d]))
+        res = online_adaptation_mspe(ctx.policy, X, Y, step=int(opts.get("step", 5)),
+                                     variance=float(opts.get("via_variance", 1e-6)),
+                                     max_obs=int(opts.get("max_obs", 200)))
+        runs.append((d, Y, res))
+    prior = [r["final_prior"] for _, _, r in runs]
+    adaptive = [r["final_adaptive"] for _, _, r in runs]
+    ctx.metrics["mspe_final_prior"] = float(np.mean(prior))
+    ctx.metrics["mspe_final_adaptive"] = float(np.mean(adaptive))
+    ctx.metrics["mspe_ratio"] = float(np.mean(prior) / np.mean(adaptive))
+    ctx.details["online_adaptation"] = [
+        {"test": d.name, "final_prior": r["final_prior"], "final_adaptive": r["final_adaptive"],
+         "ratio": r["ratio"], "phase": r["phase"], "mspe_prior": r["mspe_prior"], "mspe_adaptive": r["mspe_adaptive"]}
+        for d, _, r in runs
+    ]
+    ctx.cache["online_adaptation"] = runs
+
+
 #: Evaluation protocols by name (``evaluate.protocol``); each records into ``ctx.metrics``.
 PROTOCOLS: dict[str, Callable[[RunContext], None]] = {
     "leave_one_out": _with_variants(_leave_one_out),
     "train_test": _with_variants(_train_test),
+    "online_adaptation": online_adaptation,
 }

@@ -35,7 +35,8 @@ class RunContext:
     rng: np.random.Generator
     progress: StageProgress
     seed: int
-    dataset: Dataset | None = None
+    dataset: Dataset | None = None  #: the demonstrations learnt from (after alignment)
+    holdout: Dataset | None = None  #: held-out demonstrations (``evaluate.holdout``), never learnt from
     policy: Any = None
     metrics: dict[str, Any] = field(default_factory=dict)
     details: dict[str, Any] = field(default_factory=dict)  #: larger per-stage results for report.json
@@ -95,6 +96,7 @@ def run_task(task: TaskSpec, out: str | Path | None = None, seed: int | None = N
                      progress=StageProgress(progress), seed=seed)
     _acquire(ctx)
     _align(ctx)
+    _split_holdout(ctx)
     out_dir.mkdir(parents=True, exist_ok=True)
     _learn(ctx)
     _adapt(ctx)
@@ -133,6 +135,22 @@ def _align(ctx: RunContext) -> None:
         aligner = ctx.task.align.build()
         aligned = ctx.call(aligner.align, demos=list(ctx.dataset), channels=list(ctx.task.outputs))
         ctx.dataset = aligned if isinstance(aligned, Dataset) else Dataset(aligned)
+
+
+def _split_holdout(ctx: RunContext) -> None:
+    selector = ctx.task.evaluate.holdout
+    if not selector:
+        return
+    from lfdkit.evaluation import matches
+
+    held = ctx.dataset.filter(lambda d: matches(d, selector))
+    if len(held) == 0:
+        raise DataError(f"evaluate.holdout: no demonstration matches {selector}")
+    if len(held) == len(ctx.dataset):
+        raise DataError(f"evaluate.holdout: every demonstration matches {selector}; none is left to learn from")
+    ctx.holdout = held
+    ctx.dataset = ctx.dataset.filter(lambda d: not matches(d, selector))
+    ctx.progress.note(f"{len(ctx.dataset)} demonstrations to learn from, {len(held)} held out")
 
 
 def _learn(ctx: RunContext) -> None:
@@ -197,6 +215,7 @@ def _report(ctx: RunContext) -> dict[str, Any]:
             "inputs": ctx.input_names,
             "outputs": list(ctx.task.outputs),
             "n_demonstrations": len(ctx.dataset),
+            "n_holdout": len(ctx.holdout) if ctx.holdout is not None else 0,
             "metrics": _jsonable(ctx.metrics),
             "timings_s": {},
             "details": _jsonable(ctx.details),

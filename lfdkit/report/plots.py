@@ -150,9 +150,22 @@ def plot_heldout(ctx: RunContext) -> str | None:
     return _save(fig, ctx, "heldout.png")
 
 
+def plot_online_adaptation(ctx: RunContext) -> list[str]:
+    """Per held-out demonstration: adapted predictions and MSPE over phase (thesis fig. 6.29)."""
+    from lfdkit.adaptation.online import plot_online_adaptation as _plot
+
+    names = []
+    for i, (d, Y, res) in enumerate(ctx.cache.get("online_adaptation", [])):
+        fig = _plot(res, Y, names=[_label(ctx, o) for o in ctx.task.outputs])
+        fig.suptitle(f"{ctx.task.name}: online adaptation on {d.name}", fontsize=9)
+        names.append(_save(fig, ctx, f"online_adaptation_{i}.png"))
+    return names
+
+
 def write_plots(ctx: RunContext) -> list[str]:
     """Write every plot that applies to this task; returns the file names."""
     names = [plot_demonstrations(ctx), plot_policy(ctx)]
+    names += plot_online_adaptation(ctx)
     if len(ctx.task.outputs) == 2:
         names.append(plot_path_xy(ctx))
     held = plot_heldout(ctx)

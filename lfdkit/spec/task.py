@@ -78,6 +78,11 @@ class EvaluateSpec(_Strict):
     splits: dict[str, SplitSpec] = Field(
         default_factory=dict, description="named train/test splits by attribute values, e.g. interpolation"
     )
+    holdout: dict[str, list[AttrValue]] | None = Field(
+        None,
+        description="attribute -> values: matching demonstrations are never learnt from; they are aligned "
+        "with the others and are the test executions of protocols such as online_adaptation",
+    )
     options: dict[str, AttrValue | list[AttrValue]] = Field(
         default_factory=dict, description="settings of protocols that need them (see the protocol's docs)"
     )

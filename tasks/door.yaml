@@ -1,0 +1,34 @@
+# Learning to open doors (thesis 6.6.1): a teacher opens doors of three radii, twice each;
+# the demonstrations are aligned by DTW on the task completion index and a heteroscedastic GP
+# over the phase learns the hand pose (x, z, theta) relative to the grasp on the closed door.
+# A fourth door (radius 0.65 m) is held out: while it is opened, the motion observed so far is
+# fed back as via-points and the rest of the motion is predicted (online adaptation).
+name: door
+description: door opening, 3 radii x 2 demonstrations, DTW (TCI), heteroscedastic GP, online via-points
+seed: 0
+demonstrations:
+  type: synthetic_door
+  radii: [0.45, 0.65, 0.85, 0.55]   # the last one is held out (evaluate.holdout)
+  demos_per_radius: 2
+  target_angle_deg: 80
+  samples: 200
+inputs:
+  - {name: phase, type: real}
+outputs: [x, z, theta]
+align:
+  type: dtw
+  distance: tci
+  reference: median_duration
+  n_samples: 200
+policy:
+  type: gp
+  kernel: {type: se, lengthscale: 0.2, variance: 1.0}
+  noise: 0.001
+  restarts: 2
+  uncertainty:
+    type: heteroscedastic
+    correlation: {type: se, lengthscale: 0.1}
+evaluate:
+  protocol: online_adaptation
+  holdout: {radius: [0.55]}
+  options: {step: 5, via_variance: 1.0e-6}
