@@ -143,20 +143,22 @@ class LMCPolicy:
         """The learnt B_q, (Q, m, m), in standardised units (if ``normalize_y``)."""
         return self.lmc_kernel.B_numpy()
 
-    def output_covariance(self) -> np.ndarray:
-        """sum_q B_q k_q(x, x) scaled to original units, (m, m): the prior output covariance at
-        one input for stationary latent kernels (the correlation between the outputs it implies
-        is what the LMC learnt)."""
+    def output_covariance(self, X: np.ndarray | None = None) -> np.ndarray:
+        """Prior covariance between the outputs, (m, m), original units: sum_q B_q k_q(x, x)
+        averaged over the rows of X (default: the training inputs). For stationary latent
+        kernels it is the same at every x; the correlation it implies is what the LMC learnt."""
+        Xe = self._X if X is None else _as_2d(as_design(self, X), "X")
+        assert Xe is not None
         with torch.no_grad():
-            x = torch.zeros((1, self.input_dim), dtype=torch.float64)
-            C = self.lmc_kernel.cross_output_diag(x)[0].numpy()
+            C = self.lmc_kernel.cross_output_diag(torch.as_tensor(Xe, dtype=torch.float64)).mean(0).numpy()
         return C * np.outer(self._y_std, self._y_std)
 
-    def output_correlation(self) -> np.ndarray:
-        """Correlation matrix (m, m) of :meth:`output_covariance`."""
-        C = self.output_covariance()
-        s = np.sqrt(np.diag(C))
-        return C / np.outer(s, s)
+    def output_correlation(self, X: np.ndarray | None = None) -> np.ndarray:
+        """Correlation matrix (m, m) of :meth:`output_covariance` (NaN where a variance is 0)."""
+        C = self.output_covariance(X)
+        s = np.sqrt(np.clip(np.diag(C), 0.0, None))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return C / np.outer(s, s)
 
     # ------------------------------------------------------------------ fit
     def _setup(self, X: np.ndarray, Y: np.ndarray, noise_var: np.ndarray | None) -> None:
@@ -239,7 +241,7 @@ class LMCPolicy:
             **info,
             "kernels": [k.to_spec() for k in gp.lmc.kernels],
             "B": B.tolist(),
-            "output_correlation": self.output_correlation().tolist(),
+            "output_correlation": np.where(np.isfinite(corr := self.output_correlation()), corr, 0.0).tolist(),
             "noise": gp.noise.tolist(),
             "fit_time_s": time.perf_counter() - t0,
         }

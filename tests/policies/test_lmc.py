@@ -96,3 +96,14 @@ def test_spec_errors():
     pol = lfdkit.build("policy", dict(SPEC, coregionalization=[{"L": [[1.0], [0.5], [0.2]], "kappa": [0.1] * 3}]))
     with pytest.raises(ValueError, match="shape"):
         pol.fit(X, toy(0.6))
+
+
+def test_nonstationary_latent_kernel_saves(tmp_path):
+    from lfdkit.gp.kernels import Linear
+
+    pol = LMCPolicy([Linear(1.0, fixed=["variance"]), SE(0.3, fixed=["variance"])], optimize=False).fit(X, toy(0.6))
+    C = pol.output_covariance()
+    assert C.shape == (2, 2) and np.all(np.isfinite(pol.output_correlation()))
+    np.testing.assert_allclose(pol.output_covariance(X[:1]), pol.output_covariance(X[:1]).T)
+    pol.save(tmp_path / "p")
+    np.testing.assert_array_equal(load_policy(tmp_path / "p").predict(X).mean, pol.predict(X).mean)
