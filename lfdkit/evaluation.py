@@ -20,13 +20,28 @@ if TYPE_CHECKING:
     from lfdkit.pipeline import RunContext
 
 
-def _score(ctx: RunContext, policy: Any, test: Dataset) -> dict[str, Any]:
-    """Metrics of ``policy`` on every sample of ``test``, plus its predictions."""
+def score(name: str, Y: np.ndarray, pred: Any) -> float:
+    """Metric ``name`` of a prediction against ``Y`` (n, m).
+
+    NLPD and coverage use the prediction's own distribution when it has one
+    (``logpdf(Y)`` and ``interval(level)``, e.g. a Student-t predictive); other
+    metrics, and Gaussian predictions, use ``mean`` and ``var``.
+    """
     from lfdkit.metrics import METRICS
 
+    if name == "nlpd" and hasattr(pred, "logpdf"):
+        return float(-np.mean(pred.logpdf(Y)))
+    if name == "coverage95" and hasattr(pred, "interval"):
+        lo, hi = pred.interval(0.95)
+        return float(np.mean((Y >= lo) & (Y <= hi)))
+    return float(METRICS[name](Y, pred.mean, pred.var))
+
+
+def _score(ctx: RunContext, policy: Any, test: Dataset) -> dict[str, Any]:
+    """Metrics of ``policy`` on every sample of ``test``, plus its predictions."""
     X, Y = ctx.design(test)
     pred = policy.predict(X)
-    scores = {name: float(METRICS[name](Y, pred.mean, pred.var)) for name in ctx.task.evaluate.metrics}
+    scores = {name: score(name, Y, pred) for name in ctx.task.evaluate.metrics}
     return {"scores": scores, "X": X, "Y": Y, "mean": np.asarray(pred.mean), "var": np.asarray(pred.var)}
 
 

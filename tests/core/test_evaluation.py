@@ -72,3 +72,29 @@ def test_unknown_protocol_is_a_spec_error(sized_task: Path) -> None:
     sized_task.write_text(TASK.replace("protocol: train_test", "protocol: k_fold"))
     with pytest.raises(SpecError, match="evaluate.protocol: unknown protocol 'k_fold'"):
         lfdkit.load_task(sized_task)
+
+
+def test_score_uses_the_predictions_own_distribution() -> None:
+    from types import SimpleNamespace
+
+    from scipy import stats
+
+    from lfdkit.evaluation import score
+
+    Y = np.array([[0.0], [3.0]])
+    gauss = SimpleNamespace(mean=np.zeros((2, 1)), var=np.ones((2, 1)))
+    assert score("nlpd", Y, gauss) == pytest.approx(-stats.norm.logpdf(Y).mean())
+    assert score("coverage95", Y, gauss) == 0.5
+
+    class T:
+        mean, var = np.zeros((2, 1)), np.full((2, 1), 3.0)
+
+        def logpdf(self, y):
+            return stats.t.logpdf(y, 3.0)
+
+        def interval(self, level):
+            h = stats.t.ppf(0.5 + level / 2, 3.0)
+            return -h * np.ones((2, 1)), h * np.ones((2, 1))
+
+    assert score("nlpd", Y, T()) == pytest.approx(-stats.t.logpdf(Y, 3.0).mean())
+    assert score("coverage95", Y, T()) == 1.0  # 3.0 < t_{0.975, 3} = 3.18
