@@ -1,7 +1,7 @@
 """Time per control tick of TIAGo's whole-body controller over 1000 ticks of the door task.
 
-Compared on the *same* WBC state at every tick of one door-opening run (PyBullet,
-headless, door radius 0.55 m, 240 Hz):
+The states (and end-effector targets) of every tick of one door-opening run (PyBullet,
+headless, door radius 0.55 m, 240 Hz) are recorded and replayed through each method:
 
 * ``cascade5``: the 5-level hierarchical QP cascade of thesis 5.16-5.19 / Algorithm 2
   (joint limits > self-collision > 6-DoF end-effector pose > torso > elbow), cvxpy
@@ -43,7 +43,8 @@ from lfdkit_tiago.wbc.tasks import PoseTask  # noqa: E402
 
 def _stats(ms: list[float]) -> dict[str, float]:
     a = np.asarray(ms)
-    return {"median_ms": round(float(np.median(a)), 3), "p95_ms": round(float(np.percentile(a, 95)), 3), "n": int(a.size)}
+    return {"median_ms": round(float(np.median(a)), 3), "p95_ms": round(float(np.percentile(a, 95)), 3),
+            "p10_ms": round(float(np.percentile(a, 10)), 3), "n": int(a.size)}
 
 
 def main() -> None:
@@ -56,42 +57,46 @@ def main() -> None:
                         control_hz=hz, frames=0, stop_at_target=False)
     times: dict[str, list[float]] = {"cascade5": [], "cascade5_cvxpy": [], "nullspace": [], "weighted_qp": []}
     ee_res: dict[str, list[float]] = {k: [] for k in times}
-    solvers: dict[str, object] = {}
-    count = {"k": 0}
+    recorded: list[tuple] = []
+    holder: dict[str, object] = {}
 
-    def on_tick(ctrl) -> None:
-        if not solvers:
-            pose = PoseTask(N_DOF, kp=ctrl.pose.kp, kr=ctrl.pose.kr)
-            solvers["pose"] = pose
-            levels = [[ctrl.limits], [ctrl.collision], [pose], [ctrl.torso], [ctrl.elbow]]
-            solvers["cascade5"] = HierarchicalQP(N_DOF, levels)
-            solvers["cascade5_cvxpy"] = HierarchicalQP(N_DOF, levels, use_cvxpy_solve=True)
-            solvers["weighted_qp"] = WeightedQP(N_DOF, [ctrl.limits, ctrl.collision],
-                                                [(pose, 1e4), (ctrl.torso, 1e2), (ctrl.elbow, 1.0)])
-        pose = solvers["pose"]
-        pose.p_ref, pose.R_ref, pose.twist_ff = ctrl.pose.p_ref, ctrl.pose.R_ref, ctrl.pose.twist_ff
-        st = ctrl.last_state
-        rows = pose.rows(st)
-
-        def timed(name, fn):
-            t0 = time.perf_counter()
-            qd = fn()
-            times[name].append(1e3 * (time.perf_counter() - t0))
-            ee_res[name].append(float(np.linalg.norm(rows.eq_J @ qd - rows.eq_xd)))
-
-        timed("cascade5", lambda: solvers["cascade5"].solve(st).qdot)
-        if count["k"] % 10 == 0:
-            timed("cascade5_cvxpy", lambda: solvers["cascade5_cvxpy"].solve(st).qdot)
-        lim = ctrl.limits.rows(st)
-        timed("nullspace", lambda: nullspace_projection([pose, ctrl.torso, ctrl.elbow], st, N_DOF,
-                                                        -lim.ineq_b[N_DOF:], lim.ineq_b[:N_DOF]))
-        timed("weighted_qp", lambda: solvers["weighted_qp"].solve(st))
-        count["k"] += 1
+    def on_tick(ctrl) -> None:  # record this tick's state and end-effector target
+        holder["ctrl"] = ctrl
+        recorded.append((ctrl.last_state, ctrl.pose.p_ref.copy(), ctrl.pose.R_ref.copy(), ctrl.pose.twist_ff.copy()))
 
     t0 = time.perf_counter()
     res = run_door(AnalyticDoorPolicy(0.55), cfg, None, on_tick=on_tick)
     wall = time.perf_counter() - t0
-    out = {name: _stats(v) | {"ee_residual_mean": round(float(np.mean(ee_res[name])), 5)} for name, v in times.items()}
+    ctrl = holder["ctrl"]
+    pose = PoseTask(N_DOF, kp=ctrl.pose.kp, kr=ctrl.pose.kr)
+    levels = [[ctrl.limits], [ctrl.collision], [pose], [ctrl.torso], [ctrl.elbow]]
+    methods = {
+        "cascade5": HierarchicalQP(N_DOF, levels).solve,
+        "cascade5_cvxpy": HierarchicalQP(N_DOF, levels, use_cvxpy_solve=True).solve,
+        "weighted_qp": WeightedQP(N_DOF, [ctrl.limits, ctrl.collision], [(pose, 1e4), (ctrl.torso, 1e2), (ctrl.elbow, 1.0)]).solve,
+    }
+
+    def nullspace(st):
+        lim = ctrl.limits.rows(st)
+        return nullspace_projection([pose, ctrl.torso, ctrl.elbow], st, N_DOF, -lim.ineq_b[N_DOF:], lim.ineq_b[:N_DOF])
+
+    methods["nullspace"] = nullspace
+    # replay the recorded door states through each method (no simulation in between)
+    for name, fn in methods.items():
+        step = 10 if name == "cascade5_cvxpy" else 1
+        for st, p_ref, R_ref, tw in recorded[::step]:
+            pose.set_target(p_ref, R_ref, tw)
+            rows = pose.rows(st)
+            t1 = time.perf_counter()
+            out = fn(st)
+            times[name].append(1e3 * (time.perf_counter() - t1))
+            qd = out.qdot if hasattr(out, "qdot") else out
+            lim = ctrl.limits.rows(st)
+            ee_res[name].append(float(np.linalg.norm(rows.eq_J[:5] @ qd - rows.eq_xd[:5])))  # position + tilt
+            ee_res.setdefault(name + "_limit_violation", []).append(float(np.max(lim.ineq_A @ qd - lim.ineq_b)))
+    out = {name: _stats(v) | {"ee_pos_tilt_residual_mean": round(float(np.mean(ee_res[name])), 5),
+                              "max_limit_row_violation": round(max(0.0, float(np.max(ee_res[name + "_limit_violation"]))), 6)}
+           for name, v in times.items()}
     out["door_tick"] = _stats(list(res.tick_ms))
     out["door_cascade6"] = _stats(list(res.cascade_ms))
     out["ticks"] = int(res.ticks)
@@ -101,7 +106,8 @@ def main() -> None:
     out["wall_s"] = round(wall, 1)
     for name in times:
         print(f"{name:16s} median {out[name]['median_ms']:7.3f} ms  p95 {out[name]['p95_ms']:7.3f} ms  "
-              f"EE residual {out[name]['ee_residual_mean']:.2e}", file=sys.stderr)
+              f"EE pos+tilt residual {out[name]['ee_pos_tilt_residual_mean']:.2e}  "
+              f"limit-row violation {out[name]['max_limit_row_violation']:.1e}", file=sys.stderr)
     print(json.dumps(out))
 
 

@@ -54,7 +54,6 @@ class UpperBodyController:
                  collision_horizon: float = 0.12, ee_gain: float = 8.0, split_yaw: bool = False) -> None:
         self.sim = sim
         self.ee_kin = Kinematics(EE_LINK)
-        self.elbow_kin = Kinematics(ELBOW_LINK)
         self.pairs = [(sim.link_index[a], sim.link_index[b]) for a in ARM_LINKS for b in BODY_LINKS]
         self.horizon = collision_horizon
         self.limits = JointLimitTask(sim.q_lower, sim.q_upper, 0.9 * sim.qd_max, margin=SOFT_MARGIN, gain=5.0)
@@ -81,8 +80,11 @@ class UpperBodyController:
     def state(self) -> WbcState:
         """WbcState at the current simulation state (base frame = world for a base at the origin)."""
         q = self.sim.q()
-        T, J = self.ee_kin.fk_and_jacobian(q)
-        Te, Je = self.elbow_kin.fk_and_jacobian(q)
+        T, J = self.ee_kin.fk_and_jacobian(q)  # pytorch-kinematics (TCP)
+        # elbow: PyBullet's own point Jacobian is ~20x cheaper than a second pytorch-kinematics
+        # chain; both agree to 1e-6 (tests/test_kinematics.py)
+        elbow_pos = self.sim.link_pose(ELBOW_LINK)[0]
+        elbow_jac = self.sim.point_jacobian(self.sim.link_index[ELBOW_LINK], elbow_pos)
         base_pos, base_rot = self.sim.base_pose()
         cols: list[CollisionPair | None] = []
         for cp in self.sim.closest_points(self.pairs, self.horizon):
@@ -92,9 +94,9 @@ class UpperBodyController:
             ja = self.sim.point_jacobian(cp.link_a, cp.pos_a)
             jb = self.sim.point_jacobian(cp.link_b, cp.pos_b)
             cols.append(CollisionPair(cp.distance, cp.normal @ (ja - jb)))
-        # tasks work in the base frame; PyBullet's collision rows are rotation invariant (scalar d)
-        _ = base_pos, base_rot
-        st = WbcState(q=q, ee_pose=T[0], ee_jac=J[0], elbow_pos=Te[0, :3, 3], elbow_jac=Je[0, :3], collisions=cols)
+        if np.linalg.norm(base_pos[:2]) > 1e-9 or abs(base_rot[0, 1]) > 1e-9:
+            raise RuntimeError("UpperBodyController expects the base at the world origin (base frame = world)")
+        st = WbcState(q=q, ee_pose=T[0], ee_jac=J[0], elbow_pos=elbow_pos, elbow_jac=elbow_jac, collisions=cols)
         self.last_state = st
         return st
 

@@ -162,7 +162,7 @@ class DoorSim:
 
     def apply_damping(self) -> None:
         """Viscous hinge torque -d phi' [N m] (call before every physics step)."""
-        tau = -self.prm.hinge_damping * self.rate()
+        tau = -self.prm.hinge_damping * self.rate() * self.layout.open_sign  # about the joint axis (0, 0, open_sign)
         p.applyExternalTorque(self.body, self.hinge_joint, [0, 0, tau], p.WORLD_FRAME, physicsClientId=self.cid)
 
     def handle_pose(self) -> tuple[np.ndarray, np.ndarray]:

@@ -78,9 +78,10 @@ class LevelQP:
         self.settings = clarabel.DefaultSettings()
         self.settings.verbose = False
         self.settings.presolve_enable = False
-        self.settings.tol_gap_abs = 1e-9
-        self.settings.tol_gap_rel = 1e-9
-        self.settings.tol_feas = 1e-9
+        self.settings.tol_gap_abs = 1e-8
+        self.settings.tol_gap_rel = 1e-8
+        self.settings.tol_feas = 1e-8
+        self.settings.equilibrate_enable = False  # rows are already well scaled (m/s, rad/s)
         self._solver = None  # created on the first solve, then updated in place
 
     @classmethod
