@@ -139,6 +139,10 @@ class DerivativeGPPolicySpec(ComponentSpec):
     derivative_noise_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
         (1e-5, 1e5), description="[lower, upper] bounds of the derivative noise variance"
     )
+    warm_start: bool = Field(
+        True, description="also start each output from a fit on its values alone (derivative noise at the residual of the "
+        "derivative data about it) and keep the better fit"
+    )
     maxiter: PositiveInt = Field(200, description="L-BFGS-B iterations per start")
     seed: NonNegativeInt = Field(0, description="seed of the random restarts")
 
@@ -164,6 +168,7 @@ class DerivativeGPPolicySpec(ComponentSpec):
             noise_bounds=self.noise_bounds,
             derivative_noise_fixed=self.derivative_noise_fixed,
             derivative_noise_bounds=self.derivative_noise_bounds,
+            warm_start=self.warm_start,
             maxiter=self.maxiter,
             seed=self.seed,
         )

@@ -58,6 +58,9 @@ class DerivativeGPPolicy:
         optimize, restarts, normalize_y, replication, seed, maxiter, noise_bounds, noise_fixed:
             as :class:`lfdkit.policies.gp.GPPolicy`.
         derivative_noise_bounds, derivative_noise_fixed: the same for ``derivative_noise``.
+        warm_start: when optimising with values and derivatives, also start each output from a
+            fit on its values alone, the derivative noise at the residual of the derivative data
+            about it (see :meth:`_warm_start`), and keep the better of the two fits.
     """
 
     type_name = "gp_derivative"
@@ -78,6 +81,7 @@ class DerivativeGPPolicy:
         noise_fixed: bool = False,
         derivative_noise_bounds: tuple[float, float] | None = None,
         derivative_noise_fixed: bool = False,
+        warm_start: bool = True,
     ):
         if replication not in ("auto", "off"):
             raise ValueError(f"replication must be 'auto' or 'off', got {replication!r}")
@@ -99,6 +103,7 @@ class DerivativeGPPolicy:
             None if derivative_noise_bounds is None else (float(derivative_noise_bounds[0]), float(derivative_noise_bounds[1]))
         )
         self.derivative_noise_fixed = bool(derivative_noise_fixed)
+        self.warm_start = bool(warm_start)
         self.gps: list[DerivativeGP] = []
         self.fit_info: dict[str, Any] = {}
         self._X: np.ndarray | None = None
@@ -163,10 +168,36 @@ class DerivativeGPPolicy:
         nv = None if self._noise_var is None else self._noise_var[:, j] / s**2
         gp.set_observations(self._X, yj, dX=dXj, dy=dyj, dims=self.derivative_dim, noise_var=nv)
 
-    def _new_gp(self, kernel: Kernel) -> DerivativeGP:
-        noise = Parameter(self.noise, bounds=self.noise_bounds, fixed=self.noise_fixed)
-        dnoise = Parameter(self.derivative_noise, bounds=self.derivative_noise_bounds, fixed=self.derivative_noise_fixed)
-        return DerivativeGP(kernel, noise, dnoise, replication=self.replication)
+    def _new_gp(self, kernel: Kernel, noise: float | None = None, derivative_noise: float | None = None) -> DerivativeGP:
+        noise_p = Parameter(self.noise if noise is None else noise, bounds=self.noise_bounds, fixed=self.noise_fixed)
+        dnoise_p = Parameter(self.derivative_noise if derivative_noise is None else derivative_noise,
+                             bounds=self.derivative_noise_bounds, fixed=self.derivative_noise_fixed)
+        return DerivativeGP(kernel, noise_p, dnoise_p, replication=self.replication)
+
+    def _warm_start(self, j: int, rng: np.random.Generator) -> tuple[Kernel, float | None, float | None, dict[str, Any]]:
+        """An extra starting point of output j's joint fit: hyperparameters fitted on the values
+        alone, and the derivative noise at the mean squared residual of the derivative data about
+        the derivative of that fit (standardised units). From the given start alone, a derivative
+        noise far below the spread of the derivative data (e.g. velocities of unaligned
+        demonstrations at one phase) can send L-BFGS-B to the degenerate all-noise optimum (and
+        the other way round on other data), so both are tried and the better kept."""
+        assert self._X is not None and self._Y is not None
+        keep = np.zeros(0, dtype=bool) if self._dY is None else np.isfinite(self._dY[:, j])
+        if not (self.optimize and self.warm_start and self._X.shape[0] >= 3 and keep.any()):
+            return self.kernel.copy(), None, None, {}
+        gp = self._new_gp(self.kernel.copy())
+        s, mu = self._y_std[j], self._y_mean[j]
+        nv = None if self._noise_var is None else self._noise_var[:, j] / s**2
+        gp.set_observations(self._X, (self._Y[:, j] - mu) / s, noise_var=nv)
+        res = maximize(gp.objective, gp.parameters(), restarts=self.restarts, seed=rng, maxiter=self.maxiter)
+        assert self._dX is not None and gp.noise is not None
+        gp.fit_posterior()
+        pred = gp.predict_at(self._dX[keep], self.derivative_dim).mean
+        resid = float(np.mean((self._dY[keep, j] / s - pred) ** 2))
+        lo, hi = self.derivative_noise_bounds or DEFAULT_BOUNDS
+        dnoise = None if self.derivative_noise_fixed else float(np.clip(resid, lo * 1.01, hi / 1.01))
+        info = {"values_only_lml": res.lml, "derivative_residual": resid}
+        return gp.base.copy(), float(gp.noise.numpy()), dnoise, info
 
     def fit(
         self,
@@ -204,6 +235,17 @@ class DerivativeGPPolicy:
             if self.optimize:
                 res = maximize(gp.objective, gp.parameters(), restarts=self.restarts, seed=rng, maxiter=self.maxiter)
                 info.update(res.to_dict())
+                kernel, noise0, dnoise0, warm = self._warm_start(j, rng)
+                if warm:  # one more start, from the values-only fit; the better end point is kept
+                    gw = self._new_gp(kernel, noise0, dnoise0)
+                    self._set_gp_data(gw, j)
+                    rw = maximize(gw.objective, gw.parameters(), restarts=0, seed=rng, maxiter=self.maxiter)
+                    warm.update(lml=rw.lml, chosen=rw.lml > res.lml)
+                    if rw.lml > res.lml:
+                        gp = gw
+                        info.update(rw.to_dict(), starts=res.starts + 1, nfev=res.nfev + rw.nfev,
+                                    lml_starts=res.lml_starts + rw.lml_starts)
+                    info["warm_start"] = warm
             else:
                 with torch.no_grad():
                     info["lml"] = float(gp.log_marginal_likelihood())
@@ -301,6 +343,7 @@ class DerivativeGPPolicy:
             "noise_bounds": list(self.noise_bounds or DEFAULT_BOUNDS),
             "derivative_noise_fixed": self.derivative_noise_fixed,
             "derivative_noise_bounds": list(self.derivative_noise_bounds or DEFAULT_BOUNDS),
+            "warm_start": self.warm_start,
             "maxiter": self.maxiter,
             "seed": self.seed,
         }

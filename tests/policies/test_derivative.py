@@ -98,3 +98,22 @@ def test_missing_derivatives_dim_override_and_mapping_inputs():
     a = pol.predict_derivative({"size": 3.0, "phase": ss[:, 0]})
     np.testing.assert_array_equal(a.mean, pol.predict_derivative(np.c_[np.full(23, 3.0), ss]).mean)
     assert a.latent_var[:, 0].mean() < a.latent_var[:, 1].mean()
+
+
+def test_warm_start_avoids_the_all_noise_optimum_on_unaligned_lasa():
+    """Velocities of 6 unaligned LASA demonstrations pooled at each phase spread widely; from the
+    default start alone L-BFGS-B ended in the all-noise optimum (lengthscale at its upper bound);
+    the extra start from the values-only fit must give a sensible fit."""
+    from lfdkit.data.lasa import load_lasa
+    from lfdkit.gp.derivatives import time_to_input_derivative
+    from lfdkit.gp.kernels import Matern
+
+    data = load_lasa(["GShape"], subsample=50)[:6]
+    X, Y = data.design(["phase"], ["x"])
+    dY = np.concatenate([time_to_input_derivative(d["dx"], d.t, d.phase) for d in data])[:, None]
+    fits = {ws: DerivativeGPPolicy(Matern(2.5, 0.2), restarts=1, warm_start=ws).fit(X[::5], Y[::5], dY=dY, dX=X)
+            for ws in (False, True)}
+    cold, warm = (fits[w].fit_info["outputs"][0] for w in (False, True))
+    # measured with the optimiser of this commit: cold lengthscale 1e5 (its bound), LML -437.6 vs -252.0
+    assert warm["lml"] >= cold["lml"] - 1e-6 and "warm_start" in warm
+    assert 0.1 < warm["kernel"]["lengthscale"] < 1.0
