@@ -84,6 +84,8 @@ class TiagoDoorBackend:
             out_dir.mkdir(parents=True, exist_ok=True)
         target = self.config.get("target_angle_deg") or _target_from_task(_get(context, "task")) or 80.0
         adapt = _get(context, "adapt")
+        if not callable(adapt) and self.config.get("via_points"):
+            adapt = self.via_point_adapter(policy, float(self.config.get("via_variance", 1e-5)))
         progress = _progress_fn(_get(context, "progress"))
         results: list[DoorRunResult] = []
         configs = self.run_configs(float(target))
@@ -106,6 +108,18 @@ class TiagoDoorBackend:
                     except ValueError:
                         art.append(str(f))
         return metrics
+
+    @staticmethod
+    def via_point_adapter(policy: Any, variance: float, max_obs: int = 40) -> Callable[[np.ndarray, np.ndarray], Any]:
+        """adapt(phases (k,), poses (k, 3)) -> the policy conditioned on (at most max_obs) observations."""
+        from lfdkit.adaptation.via_points import ViaPointPolicy, ViaPoints
+
+        def adapt(phases: np.ndarray, poses: np.ndarray) -> Any:
+            idx = np.unique(np.linspace(0, len(phases) - 1, min(len(phases), max_obs)).round().astype(int))
+            # ViaPointPolicy only reads its base policy, so no deep copy per call is needed
+            return ViaPointPolicy(policy, ViaPoints(np.asarray(phases)[idx, None], np.asarray(poses)[idx], variance))
+
+        return adapt
 
     @staticmethod
     def _metrics(results: list[DoorRunResult], configs: list[DoorRunConfig]) -> dict[str, Any]:

@@ -70,7 +70,8 @@ class TiagoBackendSpec(ComponentSpec):
     ``target_angle_deg`` is not set), and ``adapt``: a callable
     ``adapt(phases (k,), poses (k, 3)) -> new policy`` called every
     ``adapt_period_s`` with the hand poses observed so far (forward kinematics);
-    without it the plain policy is executed.
+    without it the plain policy is executed (or, with ``via_points: true``, the
+    policy conditioned on the observations through ``lfdkit.adaptation.via_points``).
 
     **Returns** a dict of numbers/lists: ``door_angle_deg``, ``door_target_deg``
     (first radius), ``door_error_deg_max``, ``door_radii_m``,
@@ -94,6 +95,10 @@ class TiagoBackendSpec(ComponentSpec):
     adapt_period_s: PositiveFloat = Field(0.25, description="period of online observation/adaptation, s")
     arc_retarget: bool = Field(
         True, description="re-target the reference onto the door arc fitted to the observed hand positions")
+    via_points: bool = Field(
+        False, description="without an 'adapt' in the context, condition the policy on the observed hand poses "
+                           "with lfdkit.adaptation.via_points (thesis 6.6.1)")
+    via_variance: PositiveFloat = Field(1e-5, description="variance of those via-points, output units squared")
     torso_height: NonNegativeFloat = Field(0.2, le=0.35, description="torso lift reference (level 4), m")
     frames: NonNegativeInt = Field(4, description="rendered frames per radius (PNG)")
     image_size: tuple[PositiveInt, PositiveInt] = Field((320, 240), description="frame width, height in pixels")
