@@ -119,7 +119,7 @@ class DerivativeGPPolicySpec(ComponentSpec):
     kind: ClassVar[str] = "policy"
     type: Literal["gp_derivative"] = "gp_derivative"
     kernel: Component("kernel") = Field(  # type: ignore[valid-type]
-        description="covariance function: se, matern (nu 2.5), rq, linear, constant, or sums/products of them on "
+        description="covariance function: se, matern (nu 2.5), rq, linear, constant, or sum/product/anova of them on "
         "the derivative column (other kernels only on other columns)"
     )
     derivative_dim: NonNegativeInt = Field(0, description="input column the derivatives are taken with respect to")

@@ -13,7 +13,7 @@ and the mean of the derivative is the derivative of the mean (6.19).
 :func:`derivative_cov` computes these blocks analytically (differentiable in the
 hyperparameters by autograd) for the kernels that have a *derivative rule* in
 :data:`DERIVATIVE_RULES` (built in: ``se``, ``matern`` with nu = 2.5, ``rq``, ``linear``,
-``constant``, and ``sum``/``product`` of those), honouring every kernel's ``active_dims``: a
+``constant``, and ``sum``/``product``/``anova`` (6.75) of those), honouring every kernel's ``active_dims``: a
 kernel that does not see column i has zero derivative in x_i, so e.g. ``SE(phase) * K(letter)``
 works whatever K is. A plugin kernel can add its rule with :func:`register_derivative_rule`.
 
@@ -226,12 +226,49 @@ def _product_rule(kernel: Kernel, A: torch.Tensor, B: torch.Tensor, i: int | Non
     return out
 
 
+def _multilinear_rule(kernel: Kernel, A: torch.Tensor, B: torch.Tensor, i: int | None, j: int | None) -> torch.Tensor:
+    # k = f(k_1, ..., k_n) with f multilinear in the child values (its ``_combine``), e.g. ANOVA (6.75):
+    # d k = sum_c f_c d k_c;  dd k = sum_c f_c dd k_c + sum_{c != e} f_ce d_i k_c d_j k_e, where the
+    # partials of a multilinear f are differences of f with a child set to 1 and to 0.
+    combine = getattr(kernel, "_combine", None)
+    if combine is None:
+        raise NotImplementedError(f"kernel {kernel.type_name!r} has no _combine for the multilinear derivative rule")
+    kids = kernel.children()
+    c = A.shape[1]
+    parts = [child.K(A, B) for child in kids]
+    one, zero = torch.ones_like(parts[0]), torch.zeros_like(parts[0])
+
+    def f_with(sub: dict[int, torch.Tensor]) -> torch.Tensor:
+        return combine([sub.get(e, p) for e, p in enumerate(parts)])
+
+    def partial(e: int) -> torch.Tensor:
+        return f_with({e: one}) - f_with({e: zero})
+
+    ci = [e for e, ch in enumerate(kids) if i is None or depends_on(ch, c, i)]
+    cj = [e for e, ch in enumerate(kids) if j is None or depends_on(ch, c, j)]
+    out = torch.zeros_like(parts[0])
+    if i is None or j is None:
+        for e in (cj if i is None else ci):
+            out = out + partial(e) * derivative_cov(kids[e], A, B, i, j)
+        return out
+    for e1 in ci:
+        for e2 in cj:
+            if e1 == e2:
+                out = out + partial(e1) * derivative_cov(kids[e1], A, B, i, j)
+            else:
+                mixed = (f_with({e1: one, e2: one}) - f_with({e1: one, e2: zero})
+                         - f_with({e1: zero, e2: one}) + f_with({e1: zero, e2: zero}))
+                out = out + mixed * derivative_cov(kids[e1], A, B, i, None) * derivative_cov(kids[e2], A, B, None, j)
+    return out
+
+
 for _name in ("se", "matern", "rq"):
     register_derivative_rule(_name, _stationary_rule)
 register_derivative_rule("constant", _constant_rule)
 register_derivative_rule("linear", _linear_rule)
 register_derivative_rule("sum", _sum_rule)
 register_derivative_rule("product", _product_rule)
+register_derivative_rule("anova", _multilinear_rule)
 
 
 # ------------------------------------------------------------------------- joint kernel

@@ -51,7 +51,7 @@ class DerivativeGPPolicy:
 
     Args:
         kernel: covariance function (copied per output); needs derivative rules in the column
-            ``derivative_dim`` (built in: se, matern nu=2.5, rq, linear, constant, sum, product).
+            ``derivative_dim`` (built in: se, matern nu=2.5, rq, linear, constant, sum, product, anova).
         noise: value noise variance (standardised units if ``normalize_y``); start value.
         derivative_noise: derivative noise variance (standardised units per input unit, squared).
         derivative_dim: input column the derivative observations/predictions refer to.

@@ -23,6 +23,16 @@ KERNELS = {
     "product_three": Product([SE(0.6, active_dims=[0]), Linear(1.0, active_dims=[1]), RationalQuadratic(1.0, 2.0)]),
     "periodic_off_column": Product([SE(0.6, active_dims=[0]), Periodic(1.0, 2.0, active_dims=[1])]),
 }
+try:  # structured kernels (another module): ANOVA (6.75), full and truncated
+    from lfdkit.gp.kernels.anova import Anova
+
+    KERNELS["anova"] = Anova([SE(0.6, 1.3, active_dims=[0]), Matern(2.5, 0.9, 0.7, active_dims=[1])])
+    KERNELS["anova_order1"] = Anova([SE(0.6, active_dims=[0]), Matern(2.5, 0.9, active_dims=[1]), SE(1.5)],
+                                    max_order=1)
+    KERNELS["anova_order2"] = Anova([SE(0.6, active_dims=[0]), RationalQuadratic(0.9, active_dims=[0, 1]), SE(1.5),
+                                     Linear(0.4, active_dims=[1])], max_order=2)
+except ImportError:  # pragma: no cover
+    pass
 
 
 def _e(c):

@@ -117,3 +117,20 @@ def test_warm_start_avoids_the_all_noise_optimum_on_unaligned_lasa():
     # measured with the optimiser of this commit: cold lengthscale 1e5 (its bound), LML -437.6 vs -252.0
     assert warm["lml"] >= cold["lml"] - 1e-6 and "warm_start" in warm
     assert 0.1 < warm["kernel"]["lengthscale"] < 1.0
+
+
+def test_anova_over_phase_and_a_categorical_input():
+    """Letters-like inputs (phase, category code): ANOVA (6.75) of SE(phase) and compound symmetry."""
+    spec = {"type": "gp_derivative", "optimize": False, "kernel": {"type": "anova", "kernels": [
+        {"type": "se", "lengthscale": 0.3, "active_dims": [0]},
+        {"type": "compound_symmetry", "levels": 2, "active_dims": [1]}]}}
+    Xc = np.r_[np.c_[s, np.zeros_like(s)], np.c_[s, np.ones_like(s)]]
+    Yc = np.r_[pos, 0.5 * pos]
+    dYc = np.r_[vel_s, 0.5 * vel_s]
+    pol = lfdkit.build("policy", spec).fit(Xc[::8], Yc[::8], dY=dYc[::2], dX=Xc[::2])
+    Xq = np.c_[ss, np.ones_like(ss)]
+    h = 1e-5
+    fd = (pol.predict(Xq + [h, 0]).mean - pol.predict(Xq - [h, 0]).mean) / (2 * h)
+    np.testing.assert_allclose(pol.predict_derivative(Xq).mean, fd, rtol=1e-6, atol=1e-3)
+    truth = 0.5 * np.c_[30 * np.sin(np.pi * ss[:, 0]), 10 * np.cos(2 * np.pi * ss[:, 0]) + 5]
+    assert np.abs(pol.predict(Xq).mean - truth).max() < 1.0
