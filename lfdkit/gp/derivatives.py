@@ -123,6 +123,19 @@ def derivative_cov(kernel: Kernel, X1: torch.Tensor, X2: torch.Tensor, i: int | 
     return rule(kernel, kernel._select(X1), kernel._select(X2), li, lj)
 
 
+def derivative_cov_diag(kernel: Kernel, X: torch.Tensor, i: int | None, j: int | None, chunk: int = 256) -> torch.Tensor:
+    """The diagonal of ``derivative_cov(kernel, X, X, i, j)``, shape (n,), computed in blocks of
+    ``chunk`` rows (memory O(n chunk)); e.g. cov(f(x), df(x)/dx_j) at each row with ``i=None``."""
+    X = as_tensor(X)
+    if i is None and j is None:
+        return kernel.Kdiag(X)
+    out = []
+    for s in range(0, X.shape[0], chunk):
+        xr = X[s:s + chunk]
+        out.append(torch.diagonal(derivative_cov(kernel, xr, xr, i, j)))
+    return torch.cat(out) if out else torch.zeros(0, dtype=DTYPE)
+
+
 # ------------------------------------------------------------------------------------ rules
 def _stationary_ab(kernel: Kernel, r2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     s2 = kernel.variance.value
@@ -329,15 +342,9 @@ class DerivativeKernel(Kernel):
         x, o = self._split(X)
         out = torch.zeros(x.shape[0], dtype=DTYPE)
         for g in np.unique(o):
-            rows = np.flatnonzero(o == g)
-            if g == VALUE:
-                r = torch.as_tensor(rows)
-                out = out.index_put((r,), self.base.Kdiag(x[r]))
-                continue
-            for s in range(0, rows.size, self.DIAG_CHUNK):
-                r = torch.as_tensor(rows[s:s + self.DIAG_CHUNK])
-                block = derivative_cov(self.base, x[r], x[r], int(g), int(g))
-                out = out.index_put((r,), torch.diagonal(block))
+            r = torch.as_tensor(np.flatnonzero(o == g))
+            dim = None if g == VALUE else int(g)
+            out = out.index_put((r,), derivative_cov_diag(self.base, x[r], dim, dim, chunk=self.DIAG_CHUNK))
         return out
 
     def to_spec(self) -> dict:
@@ -438,6 +445,26 @@ class DerivativeGP(ExactGP):
         """Latent posterior of f (``order=-1``) or df/dx_j (``order=j``) at Xs (n*, d)."""
         return self.predict(augment(Xs, order), full_cov=full_cov)
 
+    def predict_value_and_derivative(self, Xs: np.ndarray, dim: int) -> dict[str, np.ndarray]:
+        """Latent posterior of (f(x), df(x)/dx_dim) jointly at each row of Xs (n*, d).
+
+        Returns ``mean`` (n*, 2) and ``cov`` (n*, 2, 2): [value, derivative] at each input,
+        with their cross-covariance (6.22 conditioned on the data)."""
+        post = self._post or self.fit_posterior()
+        with torch.no_grad():
+            Xs_t = as_tensor(Xs)
+            ns = Xs_t.shape[0]
+            Xa = torch.as_tensor(np.concatenate([augment(Xs_t.numpy(), VALUE), augment(Xs_t.numpy(), dim)]), dtype=DTYPE)
+            Ks = self.kernel.K(post.Xu, Xa)
+            mean = (Ks.T @ post.alpha).reshape(2, ns).T
+            V = torch.linalg.solve_triangular(post.L, Ks, upper=False)
+            Vv, Vd = V[:, :ns], V[:, ns:]
+            cov = torch.empty((ns, 2, 2), dtype=DTYPE)
+            cov[:, 0, 0] = (self.base.Kdiag(Xs_t) - (Vv * Vv).sum(0)).clamp_min(0.0)
+            cov[:, 1, 1] = (derivative_cov_diag(self.base, Xs_t, dim, dim) - (Vd * Vd).sum(0)).clamp_min(0.0)
+            cov[:, 0, 1] = cov[:, 1, 0] = derivative_cov_diag(self.base, Xs_t, None, dim) - (Vv * Vd).sum(0)
+            return {"mean": mean.numpy().copy(), "cov": cov.numpy()}
+
 
 def time_to_input_derivative(dydt: np.ndarray, t: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Chain rule for derivative data: dy/du = dy/dt * dt/du, per sample.
@@ -467,5 +494,6 @@ def time_to_input_derivative(dydt: np.ndarray, t: np.ndarray, u: np.ndarray) -> 
 
 __all__ = [
     "DERIVATIVE_RULES", "VALUE", "DerivativeGP", "DerivativeKernel", "augment", "depends_on", "derivative_cov",
+    "derivative_cov_diag",
     "register_derivative_rule", "time_to_input_derivative",
 ]

@@ -321,6 +321,29 @@ class DerivativeGPPolicy:
             raise ValueError(f"dim {dim} is not an input column (inputs have {self.input_dim})")
         return self._predict(Xs, dim, full_cov, None)
 
+    def predict_with_derivative(self, Xs: np.ndarray, dim: int | None = None) -> dict[str, np.ndarray]:
+        """Joint latent posterior of each output and its derivative wrt input ``dim`` at Xs (n*, d).
+
+        Returns (original units) ``mean`` (n*, m), ``derivative_mean`` (n*, m) and ``cov``
+        (n*, m, 2, 2): per input and output the covariance of (f, df/dx_dim), whose off-diagonal
+        is their cross-covariance (noise not included), e.g. for a position/velocity reference.
+        """
+        if not self.gps:
+            raise RuntimeError("DerivativeGPPolicy.predict before fit")
+        dim = self.derivative_dim if dim is None else int(dim)
+        Xs = _as_2d(as_design(self, Xs), "Xs")
+        if Xs.shape[1] != self.input_dim or not 0 <= dim < self.input_dim:
+            raise ValueError(f"Xs must have {self.input_dim} columns and dim be one of them")
+        ns, m = Xs.shape[0], len(self.gps)
+        mean, dmean, cov = np.empty((ns, m)), np.empty((ns, m)), np.empty((ns, m, 2, 2))
+        for j, gp in enumerate(self.gps):
+            out = gp.predict_value_and_derivative(Xs, dim)
+            s = self._y_std[j]
+            mean[:, j] = out["mean"][:, 0] * s + self._y_mean[j]
+            dmean[:, j] = out["mean"][:, 1] * s
+            cov[:, j] = out["cov"] * s**2
+        return {"mean": mean, "derivative_mean": dmean, "cov": cov}
+
     def __call__(self, Xs: np.ndarray) -> np.ndarray:
         """The predictive mean of the values (n*, m)."""
         return self.predict(Xs).mean

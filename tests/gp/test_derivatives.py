@@ -232,3 +232,36 @@ def test_time_to_input_derivative():
     np.testing.assert_allclose(time_to_input_derivative(v[:, 0], t, u)[1:-1], np.gradient(y, u)[1:-1], rtol=1e-3, atol=2e-4)
     with pytest.raises(ValueError, match="increasing"):
         time_to_input_derivative(v, t, np.r_[s[:100], s[99:-1]])
+
+
+def test_joint_value_derivative_prediction_matches_full_covariance():
+    gp = _gp()
+    j = gp.predict_value_and_derivative(xs, 0)
+    full = gp.predict(np.r_[augment(xs, VALUE), augment(xs, 0)], full_cov=True)
+    n = xs.shape[0]
+    np.testing.assert_allclose(j["mean"], np.c_[full.mean[:n], full.mean[n:]], atol=1e-12)
+    np.testing.assert_allclose(j["cov"][:, 0, 1], np.diag(full.cov[:n, n:]), atol=1e-12)
+    np.testing.assert_allclose(j["cov"][:, 1, 1], np.diag(full.cov[n:, n:]), atol=1e-10)
+    np.testing.assert_allclose(j["cov"][:, 0, 0], full.var[:n], atol=1e-12)
+
+
+def test_gradient_with_replicates_matches_finite_differences():
+    gp = DerivativeGP(Matern(2.5, 0.3, 1.0), noise=1e-2, derivative_noise=1e-1)
+    gp.set_observations(np.tile(x, (3, 1)), np.tile(y, 3) + 0.01 * np.arange(9), dX=np.tile(dx, (2, 1)),
+                        dy=np.tile(dy, 2) + 0.1 * np.arange(6))
+    assert gp.replicates is not None
+    params = gp.parameters()
+    theta = np.concatenate([p.get_raw() for p in params])
+    grad = np.concatenate([g.numpy().reshape(-1) for g in torch.autograd.grad(gp.log_marginal_likelihood(), [p.raw for p in params])])
+
+    def f(t):
+        i = 0
+        for p in params:
+            p.set_raw(t[i:i + p.size])
+            i += p.size
+        with torch.no_grad():
+            return float(gp.log_marginal_likelihood())
+
+    h = 1e-6
+    fd = np.array([(f(theta + h * e) - f(theta - h * e)) / (2 * h) for e in np.eye(theta.size)])
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-5)

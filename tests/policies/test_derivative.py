@@ -134,3 +134,14 @@ def test_anova_over_phase_and_a_categorical_input():
     np.testing.assert_allclose(pol.predict_derivative(Xq).mean, fd, rtol=1e-6, atol=1e-3)
     truth = 0.5 * np.c_[30 * np.sin(np.pi * ss[:, 0]), 10 * np.cos(2 * np.pi * ss[:, 0]) + 5]
     assert np.abs(pol.predict(Xq).mean - truth).max() < 1.0
+
+
+def test_joint_value_and_derivative_prediction():
+    pol = DerivativeGPPolicy(SE(0.3, 1.0), optimize=False).fit(s[::4, None], pos[::4], dY=vel_s[::5], dX=s[::5, None])
+    j = pol.predict_with_derivative(ss)
+    p, d = pol.predict(ss), pol.predict_derivative(ss)
+    np.testing.assert_allclose(j["mean"], p.mean, rtol=1e-12)
+    np.testing.assert_allclose(j["derivative_mean"], d.mean, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(j["cov"][:, :, 0, 0], p.latent_var, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(j["cov"][:, :, 1, 1], d.latent_var, rtol=1e-9, atol=1e-10)
+    assert np.all(j["cov"][:, :, 0, 1] ** 2 <= j["cov"][:, :, 0, 0] * j["cov"][:, :, 1, 1] + 1e-12)
