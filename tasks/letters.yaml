@@ -1,0 +1,89 @@
+# Learning to write (thesis 6.6.2, Tables 6.1 and 6.2): one GP policy for several letters and sizes.
+#
+# Inputs (columns in this order; kernels name them by active_dims):
+#   0  phase  rho   real         (t - t0) / (t_end - t0) in [0, 1]
+#   1  size   iota  integer      height = size x 8 mm, sizes 2..6
+#   2  letter kappa categorical  C, G, N, S (LASA letter shapes standing in for the thesis' A-D)
+# Outputs: pen position x, y (mm).
+#
+# Data: the `letters` interface, 4 letters x 5 sizes x 5 demonstrations = 100 demonstrations.
+# The sizes are made by scaling each LASA demonstration uniformly about its end point (the
+# origin) to a height of size x 8 mm (lfdkit/data/letters.py); replicate k of a letter is LASA
+# demonstration k at every size.
+#
+# Evaluation: 50/50 random split (10 test demonstrations per size), R2 on every sample of the
+# test demonstrations, for {product, sum, ANOVA} x {SE, Matern 5/2} on the phase (Table 6.2);
+# k_Z is the cosine kernel (6.68) on the sizes warped to [0, 1] and k_K compound symmetry (6.69).
+# The task's own policy is ANOVA + Matern 5/2; the variants are the other five designs.
+# Named splits refit the task's policy: interpolation (train sizes 3, 5; test size 4) and
+# extrapolation (train sizes 5, 6; test size 4), thesis figure 6.34 b-c.
+name: letters
+description: learning to write, letters x sizes, product / sum / ANOVA kernels (thesis 6.6.2)
+seed: 0
+demonstrations:
+  type: letters
+  letters: [C, G, N, S]
+  sizes: [2, 3, 4, 5, 6]
+  demos: [0, 1, 2, 3, 4]
+inputs:
+  - {name: phase, type: real}
+  - {name: size, type: integer}
+  - {name: letter, type: categorical, levels: [C, G, N, S]}
+outputs: [x, y]
+resample: 25              # 25 samples of each training demonstration (as thesis 6.6.2): N = 25 x demos
+policy:
+  type: gp
+  kernel: &anova_matern
+    type: anova
+    kernels:
+      - {type: matern, nu: 2.5, lengthscale: 0.1, active_dims: [0]}
+      - type: integer
+        warp: {type: uniform, low: 2, high: 6}
+        kernel: {type: cosine, beta: 1.0}
+        active_dims: [1]
+      - {type: compound_symmetry, levels: 4, shared_variance: 0.1, category_variance: 1.0, active_dims: [2]}
+  noise: 0.001
+  restarts: 4               # random restarts of L-BFGS-B: with 1, product+SE stops in a local optimum (R2 0.81)
+evaluate:
+  protocol: train_test
+  test_fraction: 0.5
+  stratify: [size]
+  metrics: [r2, rmse, nlpd, coverage95]
+  variants:
+    anova_se:
+      policy:
+        type: gp
+        noise: 0.001
+        restarts: 4
+        kernel:
+          type: anova
+          kernels: &se_parts
+            - {type: se, lengthscale: 0.1, active_dims: [0]}
+            - type: integer
+              warp: {type: uniform, low: 2, high: 6}
+              kernel: {type: cosine, beta: 1.0}
+              active_dims: [1]
+            - {type: compound_symmetry, levels: 4, shared_variance: 0.1, category_variance: 1.0, active_dims: [2]}
+    product_se:
+      policy: {type: gp, noise: 0.001, restarts: 4, kernel: {type: product, kernels: *se_parts}}
+    sum_se:
+      policy: {type: gp, noise: 0.001, restarts: 4, kernel: {type: sum, kernels: *se_parts}}
+    product_matern:
+      policy:
+        type: gp
+        noise: 0.001
+        restarts: 4
+        kernel:
+          type: product
+          kernels: &matern_parts
+            - {type: matern, nu: 2.5, lengthscale: 0.1, active_dims: [0]}
+            - type: integer
+              warp: {type: uniform, low: 2, high: 6}
+              kernel: {type: cosine, beta: 1.0}
+              active_dims: [1]
+            - {type: compound_symmetry, levels: 4, shared_variance: 0.1, category_variance: 1.0, active_dims: [2]}
+    sum_matern:
+      policy: {type: gp, noise: 0.001, restarts: 4, kernel: {type: sum, kernels: *matern_parts}}
+  splits:
+    interpolation: {train: {size: [3, 5]}, test: {size: [4]}}
+    extrapolation: {train: {size: [5, 6]}, test: {size: [4]}}
