@@ -53,6 +53,8 @@ class DoorRunConfig:
     image_size: tuple[int, int] = (320, 240)
     stop_at_target: bool = True
     arc_retarget: bool = True  # re-target the policy's (x, z) onto the observed door arc at its theta
+    max_hand_speed: float = 0.4  # m/s, slew limit of the reference (x, z): a jumping policy mean is smoothed
+    max_hand_rate: float = 1.0  # rad/s, slew limit of the reference theta
 
 
 @dataclass
@@ -75,6 +77,7 @@ class DoorRunResult:
     reached: bool
     radius_fit: float | None
     wall_s: float
+    limit_excursion: np.ndarray = field(default_factory=lambda: np.zeros(8))  # (8,) max beyond hard limits
     time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) per tick
     angle_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) door angle
     force_n: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) |F_ext|
@@ -271,6 +274,8 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
     violations, adapted, reached = 0, 0, False
     radius_fit: float | None = None
     t_fit = 0.0
+    ref_prev: np.ndarray | None = None
+    worst = np.zeros(8)  # largest excursion beyond the hard limits per joint
     next_adapt = cfg.adapt_period
     lo, hi = sim.q_lower - 1e-3, sim.q_upper + 1e-3
     k = 0
@@ -284,6 +289,12 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
             darc = np.array([radius_fit * np.cos(xzt[2]), radius_fit * np.sin(xzt[2]), 1.0]) * dxzt[2]
             xzt, dxzt = (1 - beta) * xzt + beta * arc, (1 - beta) * dxzt + beta * darc
         rate = dxzt / cfg.duration if t < cfg.duration else np.zeros(3)
+        # slew-rate limit of the reference (safety against a discontinuous policy mean)
+        lim = np.array([cfg.max_hand_speed, cfg.max_hand_speed, cfg.max_hand_rate]) * dt
+        step = np.clip(xzt - ref_prev, -lim, lim) if ref_prev is not None else np.zeros(3)
+        xzt = xzt if ref_prev is None else ref_prev + step
+        rate = np.clip(rate, -lim / dt, lim / dt)
+        ref_prev = xzt.copy()
         p_d, R_d = task_to_world(lay, grasp_rot, xzt)
         p_d = p_d + (grasp_pos - lay.grasp)
         tw_d = np.concatenate([rate[0] * lay.pull + rate[1] * lay.to_hinge, [0.0, 0.0, rate[2]]])
@@ -302,6 +313,7 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
         cascade_ms.append(timing.cascade * 1e3)
         q = sim.q()
         violations += int(np.sum((q < lo) | (q > hi)))
+        worst = np.maximum(worst, np.maximum(sim.q_lower - q, q - sim.q_upper))
         ee_err.append(np.linalg.norm(T_now[:3, 3] - p_d))
         sp_err.append(np.linalg.norm(T_now[:3, 3] - p0))
         forces.append(float(np.linalg.norm(wrench[:3])))
@@ -352,7 +364,7 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
         tick_ms=np.array(tick_ms), cascade_ms=np.array(cascade_ms), frames=frames,
         observed_phase=np.array(obs_s), observed_pose=np.array(obs_x).reshape(-1, 3),
         adapted=adapted, reached=reached, radius_fit=radius_fit, wall_s=time.perf_counter() - wall0,
-        time_s=np.arange(len(angles)) * dt, angle_deg=np.array(angles), force_n=np.array(forces),
+        limit_excursion=worst, time_s=np.arange(len(angles)) * dt, angle_deg=np.array(angles), force_n=np.array(forces),
     )
 
 
