@@ -231,9 +231,10 @@ def init_from_data(Y: np.ndarray, rank: int, Q: int, rng: np.random.Generator,
                    kappa_bounds: tuple[float, float] = (1e-6, 1e5)) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Starting L_q, kappa_q from the empirical covariance S of Y (N, m) (NaN = missing).
 
-    Each B_q starts near 0.9 S_r / Q + 0.1 diag(S) / Q, S_r the rank-``rank`` part of S (its
-    eigenvalues floored at 5% of the largest so that no column of L starts at the saddle 0),
-    plus a small seeded perturbation that breaks the symmetry between equal latent kernels.
+    Each L_q starts at the rank-``rank`` part of 0.9 S / Q (eigenvalues floored at 5% of the
+    largest so that no column of L starts at the saddle 0) plus a small seeded perturbation that
+    breaks the symmetry between equal latent kernels; kappa_q at the rest of diag(S) / Q (all of
+    it for rank 0), at least 10% of it.
     """
     Y = np.asarray(Y, dtype=np.float64)
     m = Y.shape[1]
@@ -256,7 +257,9 @@ def init_from_data(Y: np.ndarray, rank: int, Q: int, rng: np.random.Generator,
             L[:, r:] = 0.1 * np.sqrt(diag.mean() / Q)
         L = L + 0.01 * np.sqrt(diag.mean()) * rng.standard_normal(L.shape)
         Ls.append(L)
-        kappas.append(np.clip(0.1 * diag / Q, kappa_bounds[0], kappa_bounds[1]))
+        # kappa: the part of the variance the rank-r part leaves (all of it for rank 0), >= 10%
+        rest = diag / Q - (L * L).sum(1)
+        kappas.append(np.clip(np.maximum(rest, 0.1 * diag / Q), kappa_bounds[0], kappa_bounds[1]))
     return Ls, kappas
 
 
