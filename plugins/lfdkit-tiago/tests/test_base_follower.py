@@ -68,3 +68,9 @@ def test_pybullet_base_drives_with_the_wheels(cid):
     end = sim.base_xyyaw()
     assert np.linalg.norm(end[:2] - ref[:2]) < 0.08
     assert abs(wrap(end[2] - start[2])) < 0.05
+
+
+def test_plot_like_fig_5_21(tmp_path):
+    from lfdkit_tiago.base_plot import plot_base_following
+
+    assert plot_base_following(tmp_path / "base.png").stat().st_size > 10_000
