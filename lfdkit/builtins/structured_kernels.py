@@ -34,6 +34,8 @@ from lfdkit.spec.base import Component, ComponentSpec
 from lfdkit.spec.types import FiniteFloat, NonNegativeFloat, PositiveFloat, PositiveInt
 
 Lengthscale = PositiveFloat | list[PositiveFloat]
+#: Columns of an ``se3`` input variable: axis-angle (3) then translation (3).
+POSE_COLUMNS = 6
 Rho = tuple[NonNegativeFloat, NonNegativeFloat]
 
 
@@ -323,21 +325,30 @@ def resolve_input_names(mapping: Any, inputs: Sequence[Any]) -> Any:
     Args:
         mapping: any nested dict/list structure, e.g. the task file's ``policy`` mapping.
         inputs: the task's input variables in order (names, ``{name, type, levels}`` mappings or
-            ``VariableSpec`` objects); variable j is column j.
+            ``VariableSpec`` objects); each is one column, except an ``se3`` variable, which is
+            6 consecutive columns (axis-angle, translation); a name stands for all its columns.
 
     A ``compound_symmetry`` mapping without ``levels`` whose single column is a categorical
     input with levels gets ``levels`` from it. An unknown name raises ``ValueError`` naming the
     known ones. Integers are left as they are.
     """
     variables = _variables(inputs)
-    index = {v["name"]: i for i, v in enumerate(variables)}
+    index: dict[str, list[int]] = {}
+    by_column: dict[int, dict[str, Any]] = {}
+    start = 0
+    for v in variables:
+        width = POSE_COLUMNS if v.get("type") == "se3" else 1
+        index[v["name"]] = list(range(start, start + width))
+        for c in index[v["name"]]:
+            by_column[c] = v
+        start += width
 
-    def col(x: Any) -> Any:
+    def cols(x: Any) -> list[Any]:
         if isinstance(x, str):
             if x not in index:
                 raise ValueError(f"active_dims: {x!r} is not a task input; inputs are {', '.join(index) or 'none'}")
             return index[x]
-        return x
+        return [x]
 
     def walk(obj: Any) -> Any:
         if isinstance(obj, list):
@@ -347,11 +358,10 @@ def resolve_input_names(mapping: Any, inputs: Sequence[Any]) -> Any:
         out = {k: walk(v) for k, v in obj.items()}
         dims = out.get("active_dims")
         if isinstance(dims, list):
-            out["active_dims"] = [col(x) for x in dims]
+            out["active_dims"] = [c for x in dims for c in cols(x)]
             if (out.get("type") == "compound_symmetry" and out.get("levels") is None
-                    and len(out["active_dims"]) == 1 and isinstance(out["active_dims"][0], int)
-                    and 0 <= out["active_dims"][0] < len(variables)):
-                levels = variables[out["active_dims"][0]].get("levels")
+                    and len(out["active_dims"]) == 1 and out["active_dims"][0] in by_column):
+                levels = by_column[out["active_dims"][0]].get("levels")
                 if levels:
                     out["levels"] = list(levels)
         return out

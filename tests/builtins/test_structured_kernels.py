@@ -51,3 +51,13 @@ def test_resolve_input_names():
     with pytest.raises(ValueError, match="not a task input; inputs are phase, size, letter"):
         resolve_input_names({"active_dims": ["time"]}, inputs)
     assert resolve_input_names({"active_dims": [1]}, ["a", "b"]) == {"active_dims": [1]}
+
+
+def test_resolve_pose_names_to_six_columns():
+    inputs = [{"name": "phase"}, {"name": "grasp", "type": "se3"}, {"name": "tool", "type": "categorical", "levels": ["a", "b"]}]
+    out = resolve_input_names({"type": "product", "kernels": [
+        {"type": "se3", "active_dims": ["grasp"]}, {"type": "compound_symmetry", "active_dims": ["tool"]},
+        {"type": "se", "active_dims": ["phase", 7]}]}, inputs)
+    assert out["kernels"][0]["active_dims"] == [1, 2, 3, 4, 5, 6]
+    assert out["kernels"][1] == {"type": "compound_symmetry", "active_dims": [7], "levels": ["a", "b"]}
+    assert out["kernels"][2]["active_dims"] == [0, 7]
