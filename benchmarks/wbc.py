@@ -15,7 +15,8 @@ headless, door radius 0.55 m, 240 Hz) are recorded and replayed through each met
 
 The robot itself is driven by the door task's own 6-level cascade (its pose level is
 split into position+tilt and yaw, see docs/tiago.md); ``door_tick`` is that whole tick
-(sensing + kinematics + cascade).  Ends with one JSON line of figures (milliseconds).
+(sensing + kinematics + cascade), with the TCP Jacobian from pytorch-kinematics, and
+``door_tick_pybullet_kinematics`` the same run with PyBullet's (equal to 1e-6).  Ends with one JSON line of figures (milliseconds).
 
     python benchmarks/wbc.py [--ticks 1000]
 """
@@ -98,6 +99,9 @@ def main() -> None:
                               "max_limit_row_violation": round(max(0.0, float(np.max(ee_res[name + "_limit_violation"]))), 6)}
            for name, v in times.items()}
     out["door_tick"] = _stats(list(res.tick_ms))
+    # the same door run with PyBullet's TCP Jacobian instead of pytorch-kinematics in the tick
+    res_pb = run_door(AnalyticDoorPolicy(0.55), DoorRunConfig(**{**cfg.__dict__, "kinematics": "pybullet"}), None)
+    out["door_tick_pybullet_kinematics"] = _stats(list(res_pb.tick_ms))
     out["door_cascade6"] = _stats(list(res.cascade_ms))
     out["ticks"] = int(res.ticks)
     out["door_angle_deg"] = round(res.door_angle_deg, 2)

@@ -63,3 +63,13 @@ def test_point_jacobian_matches_pytorch_kinematics(cid):
     pw = T[0, :3, 3] + T[0, :3, :3] @ off
     expected = J[0, :3] - np.cross(pw - T[0, :3, 3], J[0, 3:].T).T  # v_p = v_o + w x r
     np.testing.assert_allclose(sim.point_jacobian(sim.link_index[ELBOW_LINK], pw), expected, atol=1e-6)
+
+
+def test_controller_kinematics_sources_agree(cid):
+    from lfdkit_tiago.controller import UpperBodyController
+
+    sim = TiagoSim(cid, q0=HOME_Q)
+    a = UpperBodyController(sim, kinematics="pytorch_kinematics").state()
+    b = UpperBodyController(sim, kinematics="pybullet").state()
+    assert np.max(np.abs(a.ee_pose - b.ee_pose)) < 1e-6
+    assert np.max(np.abs(a.ee_jac - b.ee_jac)) < 1e-6

@@ -46,13 +46,19 @@ class UpperBodyController:
 
     Args:
         sim: the robot.
+        kinematics: "pytorch_kinematics" (default) or "pybullet" for the TCP pose and Jacobian
+            (identical to 1e-6, tests/test_kinematics.py; PyBullet's is ~0.7 ms cheaper per tick).
         torso_ref [m], elbow_ref (3,) [m, base frame]: references of levels 4 and 5.
         collision_horizon [m]: pairs farther apart are inactive rows.
     """
 
     def __init__(self, sim: TiagoSim, torso_ref: float = 0.15, elbow_ref: np.ndarray | None = None,
-                 collision_horizon: float = 0.12, ee_gain: float = 8.0, split_yaw: bool = False) -> None:
+                 collision_horizon: float = 0.12, ee_gain: float = 8.0, split_yaw: bool = False,
+                 kinematics: str = "pytorch_kinematics") -> None:
         self.sim = sim
+        if kinematics not in ("pytorch_kinematics", "pybullet"):
+            raise ValueError("kinematics must be 'pytorch_kinematics' or 'pybullet'")
+        self.kinematics = kinematics
         self.ee_kin = Kinematics(EE_LINK)
         self.pairs = [(sim.link_index[a], sim.link_index[b]) for a in ARM_LINKS for b in BODY_LINKS]
         self.horizon = collision_horizon
@@ -80,7 +86,11 @@ class UpperBodyController:
     def state(self) -> WbcState:
         """WbcState at the current simulation state (base frame = world for a base at the origin)."""
         q = self.sim.q()
-        T, J = self.ee_kin.fk_and_jacobian(q)  # pytorch-kinematics (TCP)
+        if self.kinematics == "pybullet":
+            T0, J0 = self.sim.frame_jacobian(EE_LINK)
+            T, J = T0[None], J0[None]
+        else:
+            T, J = self.ee_kin.fk_and_jacobian(q)  # pytorch-kinematics (TCP)
         # elbow: PyBullet's own point Jacobian is ~20x cheaper than a second pytorch-kinematics
         # chain; both agree to 1e-6 (tests/test_kinematics.py)
         elbow_pos = self.sim.link_pose(ELBOW_LINK)[0]

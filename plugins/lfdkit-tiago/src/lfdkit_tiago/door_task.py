@@ -53,6 +53,7 @@ class DoorRunConfig:
     image_size: tuple[int, int] = (320, 240)
     stop_at_target: bool = True
     arc_retarget: bool = True  # re-target the policy's (x, z) onto the observed door arc at its theta
+    kinematics: str = "pytorch_kinematics"  # or "pybullet": TCP pose/Jacobian source in the control tick
     max_hand_speed: float = 0.4  # m/s, slew limit of the reference (x, z): a jumping policy mean is smoothed
     max_hand_rate: float = 1.0  # rad/s, slew limit of the reference theta
 
@@ -224,7 +225,7 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
     for link in range(-1, p.getNumJoints(sim.body, physicsClientId=cid)):  # the grasp is a constraint
         for dl in (-1, 0, 1):
             p.setCollisionFilterPair(sim.body, door.body, link, dl, 0, physicsClientId=cid)
-    ctrl = UpperBodyController(sim, torso_ref=cfg.torso_height, split_yaw=True)
+    ctrl = UpperBodyController(sim, torso_ref=cfg.torso_height, split_yaw=True, kinematics=cfg.kinematics)
     R_grasp = grasp_rotation(lay)  # TCP x into the door, z up: a side grasp of the vertical bar
     pre = lay.grasp + 0.10 * lay.pull
     # elbow reference: out to the right and level with the shoulder (posture of level 5)

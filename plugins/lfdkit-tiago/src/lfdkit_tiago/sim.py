@@ -189,6 +189,20 @@ class TiagoSim:
             out.append(ClosestPoint(la, lb, np.array(c[5]), np.array(c[6]), np.array(c[7]), float(c[8])))
         return out
 
+    def frame_jacobian(self, link: str) -> tuple[np.ndarray, np.ndarray]:
+        """(4, 4) world pose and (6, 8) geometric Jacobian [v; omega] (world axes) of a link frame."""
+        li = self.link_index[link]
+        st = p.getLinkState(self.body, li, computeForwardKinematics=True, physicsClientId=self.cid)
+        T = np.eye(4)
+        T[:3, :3] = np.array(p.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+        T[:3, 3] = st[4]
+        qs = [s[0] for s in p.getJointStates(self.body, self.movable, physicsClientId=self.cid)]
+        zeros = [0.0] * len(qs)
+        jl, ja = p.calculateJacobian(self.body, li, [0.0, 0.0, 0.0], qs, zeros, zeros, physicsClientId=self.cid)
+        offset = len(jl[0]) - len(self.movable)
+        cols = [offset + self.movable.index(j) for j in self.ub]
+        return T, np.vstack([np.array(jl)[:, cols], np.array(ja)[:, cols]])
+
     def point_jacobian(self, link: int, world_point: np.ndarray) -> np.ndarray:
         """(3, 8) linear Jacobian, world axes, of a world point rigidly attached to a link."""
         if link < 0:

@@ -99,6 +99,8 @@ class TiagoBackendSpec(ComponentSpec):
         False, description="without an 'adapt' in the context, condition the policy on the observed hand poses "
                            "with lfdkit.adaptation.via_points (thesis 6.6.1)")
     via_variance: PositiveFloat = Field(1e-5, description="variance of those via-points, output units squared")
+    kinematics: Literal["pytorch_kinematics", "pybullet"] = Field(
+        "pytorch_kinematics", description="source of the TCP pose/Jacobian in the control tick (equal to 1e-6)")
     torso_height: NonNegativeFloat = Field(0.2, le=0.35, description="torso lift reference (level 4), m")
     frames: NonNegativeInt = Field(4, description="rendered frames per radius (PNG)")
     image_size: tuple[PositiveInt, PositiveInt] = Field((320, 240), description="frame width, height in pixels")
