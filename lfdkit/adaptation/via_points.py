@@ -64,8 +64,14 @@ class ViaPoints:
                 raise ValueError("profile must be (x increasing, variance > 0) of equal length")
             var = np.exp(np.interp(self.inputs[:, 0], px, np.log(pv)))[:, None] * np.ones((1, m))
         else:
-            var = np.broadcast_to(np.asarray(variance, dtype=np.float64).reshape(
-                (M, -1) if np.ndim(variance) == 1 else np.shape(variance) or (1, 1)), (M, m)).copy()
+            v = np.asarray(variance, dtype=np.float64)
+            if v.ndim == 1:  # one value per via-point
+                if v.shape[0] != M:
+                    raise ValueError(f"variance has {v.shape[0]} values for {M} via-points")
+                v = v[:, None]
+            elif v.ndim == 2 and v.shape != (M, m):
+                raise ValueError(f"variance must have shape ({M}, {m}), got {v.shape}")
+            var = np.broadcast_to(v, (M, m)).copy()
         if np.any(~np.isfinite(var)) or np.any(var <= 0):
             raise ValueError("via-point variances must be finite and > 0")
         self.variance = var

@@ -127,3 +127,14 @@ def test_via_points_spec_errors():
                  "profile": {"inputs": [1.0, 0.0], "variances": [1.0, 1.0]}}):
         with pytest.raises(lfdkit.errors.SpecError):
             lfdkit.build("adaptation", bad)
+
+
+def test_via_points_variance_shapes():
+    vp = ViaPoints([[0.1], [0.2]], [[1.0, 2.0], [3.0, 4.0]], variance=[1e-3, 1e-2])
+    np.testing.assert_allclose(vp.variance, [[1e-3, 1e-3], [1e-2, 1e-2]])
+    vp = ViaPoints([[0.1], [0.2]], [[1.0, 2.0], [3.0, 4.0]], variance=2e-3)
+    np.testing.assert_allclose(vp.variance, 2e-3)
+    with pytest.raises(ValueError):
+        ViaPoints([[0.1], [0.2]], [[1.0, 2.0], [3.0, 4.0]], variance=[1e-3, 1e-2, 1.0])
+    with pytest.raises(ValueError):
+        ViaPoints([[0.1]], [[1.0, 2.0]], variance=0.0)
