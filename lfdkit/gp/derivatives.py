@@ -328,10 +328,16 @@ class DerivativeKernel(Kernel):
     def forward(self, X1: torch.Tensor, X2: torch.Tensor) -> torch.Tensor:
         x1, o1 = self._split(X1)
         x2, o2 = (x1, o1) if X2 is X1 else self._split(X2)
+        u1, u2 = np.unique(o1), np.unique(o2)
+        if u1.size == 1 and u2.size == 1:  # one block (e.g. values only): no scatter
+            g1, g2 = int(u1[0]), int(u2[0])
+            if g1 == VALUE and g2 == VALUE:
+                return self.base.K(x1, None if X2 is X1 else x2)
+            return derivative_cov(self.base, x1, x2, None if g1 == VALUE else g1, None if g2 == VALUE else g2)
         out = torch.zeros((x1.shape[0], x2.shape[0]), dtype=DTYPE)
-        for g1 in np.unique(o1):
+        for g1 in u1:
             r1 = torch.as_tensor(np.flatnonzero(o1 == g1))
-            for g2 in np.unique(o2):
+            for g2 in u2:
                 r2 = torch.as_tensor(np.flatnonzero(o2 == g2))
                 block = derivative_cov(self.base, x1[r1], x2[r2], None if g1 == VALUE else int(g1),
                                        None if g2 == VALUE else int(g2))
@@ -340,8 +346,12 @@ class DerivativeKernel(Kernel):
 
     def forward_diag(self, X: torch.Tensor) -> torch.Tensor:
         x, o = self._split(X)
+        u = np.unique(o)
+        if u.size == 1:
+            dim = None if u[0] == VALUE else int(u[0])
+            return derivative_cov_diag(self.base, x, dim, dim, chunk=self.DIAG_CHUNK)
         out = torch.zeros(x.shape[0], dtype=DTYPE)
-        for g in np.unique(o):
+        for g in u:
             r = torch.as_tensor(np.flatnonzero(o == g))
             dim = None if g == VALUE else int(g)
             out = out.index_put((r,), derivative_cov_diag(self.base, x[r], dim, dim, chunk=self.DIAG_CHUNK))
