@@ -294,8 +294,10 @@ class DerivativeGPPolicy:
             mean[:, j] = lp.mean * s + (self._y_mean[j] if order == VALUE else 0.0)
             lvar[:, j] = lp.var * s**2
             assert gp.noise is not None
-            hom = gp.noise if order == VALUE else gp.derivative_noise
-            nvar[:, j] = float(hom.numpy()) * s**2 + extra[:, j]
+            # noise of a new observation: value noise, or the derivative noise of derivative_dim
+            # (no noise model for derivatives wrt other columns: 0)
+            hom = gp.noise if order == VALUE else gp.derivative_noise if order == self.derivative_dim else None
+            nvar[:, j] = (0.0 if hom is None else float(hom.numpy()) * s**2) + extra[:, j]
             if lcov is not None and lp.cov is not None:
                 lcov[j] = lp.cov * s**2
         cov = None
@@ -314,7 +316,8 @@ class DerivativeGPPolicy:
         original units (output units per input unit), thesis (6.19)-(6.20).
 
         ``mean`` is the derivative of the posterior mean; ``latent_var`` the variance of df/dx;
-        ``var`` adds the derivative noise (the variance of a new derivative observation).
+        ``var`` adds the derivative noise (the variance of a new derivative observation) for
+        ``dim == derivative_dim`` (for other columns, which have no noise model, ``var = latent_var``).
         """
         dim = self.derivative_dim if dim is None else int(dim)
         if not 0 <= dim < max(self.input_dim, 1):

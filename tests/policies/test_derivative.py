@@ -57,7 +57,8 @@ def test_derivative_dim_selects_the_input_column():
     X = np.c_[s, np.full_like(s, 3.0)]  # phase plus a constant task parameter
     pol = DerivativeGPPolicy(SE([0.3, 1.0]), derivative_dim=0, optimize=False).fit(X[::4], pos[::4], dY=vel_s[::4])
     other = pol.predict_derivative(X[::4], dim=1)
-    assert other.mean.shape == (11, 2)
+    assert other.mean.shape == (11, 2) and np.all(other.noise_var == 0)
+    assert np.all(pol.predict_derivative(X[::4]).noise_var > 0)
     with pytest.raises(ValueError, match="derivative_dim"):
         DerivativeGPPolicy(SE(), derivative_dim=2).fit(X, pos)
     with pytest.raises(ValueError, match="dX given without dY"):
