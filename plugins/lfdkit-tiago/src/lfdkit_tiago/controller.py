@@ -28,8 +28,10 @@ from .wbc.tasks import (
 ARM_LINKS = ("arm_3_link", "arm_4_link", "arm_5_link", "gripper_link")
 BODY_LINKS = ("torso_lift_link", "torso_fixed_column_link", "base_link")
 
-#: soft margins inside the hard limits (fact sheet section 6): torso 0, arm_1-4 0.07 rad, arm_5-7 0.02 rad
-SOFT_MARGIN = np.array([0.0, 0.07, 0.07, 0.07, 0.07, 0.02, 0.02, 0.02]) + 0.01
+#: margins inside the hard limits: torso 0, arm_1-4 0.07 rad (fact sheet section 6), arm_5-7 0.05 rad
+#: (the fact sheet says 0.02; wider here because the weak wrist drives, 3-6.6 N m, are back-driven
+#: by large interaction forces), all plus 0.01
+SOFT_MARGIN = np.array([0.0, 0.07, 0.07, 0.07, 0.07, 0.05, 0.05, 0.05]) + 0.01
 
 
 @dataclass

@@ -369,17 +369,6 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
     )
 
 
-def _quat(R: np.ndarray) -> list[float]:
-    """Rotation matrix -> PyBullet quaternion (x, y, z, w)."""
-    w = so3.log(R)
-    th = float(np.linalg.norm(w))
-    if th < 1e-12:
-        return [0.0, 0.0, 0.0, 1.0]
-    a = w / th
-    s = math.sin(th / 2)
-    return [a[0] * s, a[1] * s, a[2] * s, math.cos(th / 2)]
-
-
 class AnalyticDoorPolicy:
     """Ground-truth door policy for tests and demos: a rigid grasp on a door of ``radius``.
 

@@ -171,7 +171,7 @@ class TiagoSim:
 
         PyBullet reports the joint reaction force in the child-link joint frame;
         it is rotated here into world axes.  Gravity of the distal links is *not*
-        removed (see :class:`lfdkit_tiago.door.WristForceEstimator`).
+        removed (see :class:`lfdkit_tiago.door_task.WristForceEstimator`).
         """
         fr = np.array(p.getJointState(self.body, self.ft_joint, physicsClientId=self.cid)[2])
         _, rot = self.link_pose("wrist_ft_link")
