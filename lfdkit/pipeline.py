@@ -71,11 +71,43 @@ class RunContext:
 
     def fit_policy(self, data: Dataset, spec: Any = None) -> Any:
         """A policy built from ``spec`` (default: the task's) and fitted to ``data``."""
-        X, Y = self.design(self.training_set(data))
+        train = self.training_set(data)
+        X, Y = self.design(train)
         policy = self.new_policy(spec)
-        policy.fit(X, Y)
+        if self.task.derivatives is None:
+            policy.fit(X, Y)
+        else:
+            dX, dY, dim = self.derivative_data(train)
+            if "dY" not in inspect.signature(policy.fit).parameters:
+                raise LfdkitError(
+                    f"policy '{(spec or self.task.policy).type}' does not take derivative observations; "
+                    "use a policy that does (e.g. gp_derivative) or remove 'derivatives'"
+                )
+            policy.fit(X, Y, dY=dY, dX=dX, derivative_dim=dim)
         policy.input_schema = self.schema
         return policy
+
+    def derivative_data(self, data: Dataset) -> tuple[np.ndarray, np.ndarray, int]:
+        """``dX (Nd, D)``, ``dY (Nd, m)`` (NaN for outputs without a derivative channel) and the
+        design column the derivatives refer to, from the task's ``derivatives`` section."""
+        from lfdkit.gp.derivatives import time_to_input_derivative
+
+        spec = self.task.derivatives
+        dim = self.schema.slices()[spec.wrt].start
+        rows_x, rows_y = [], []
+        for d in data:
+            X, _ = self.design(Dataset([d]))
+            t_src = d.channels.get("source_time", d.t)
+            dY = np.full((len(d), len(self.task.outputs)), np.nan)
+            for j, out in enumerate(self.task.outputs):
+                if out in spec.channels:
+                    ch = spec.channels[out]
+                    if ch not in d.channels:
+                        raise DataError(f"derivatives: demonstration {d.name!r} has no channel {ch!r}")
+                    dY[:, j] = time_to_input_derivative(d.channels[ch], t_src, X[:, dim])
+            rows_x.append(X[:: spec.every])
+            rows_y.append(dY[:: spec.every])
+        return np.concatenate(rows_x), np.concatenate(rows_y), dim
 
     def call(self, fn: Any, /, **kwargs: Any) -> Any:
         """Call ``fn`` with the keyword arguments it accepts."""

@@ -49,6 +49,19 @@ class VariantSpec(_Strict):
     policy: Component("policy") = Field(description="the policy of this variant")  # type: ignore[valid-type]
 
 
+class DerivativesSpec(_Strict):
+    """Derivative observations: velocity channels of the demonstrations as training data.
+
+    Each listed output's time-derivative channel is converted to a derivative with respect to
+    the input ``wrt`` by the chain rule (``dy/du = dy/dt * dt/du`` along each demonstration, with
+    the recording time ``source_time`` when the demonstrations were aligned).
+    """
+
+    channels: dict[str, str] = Field(description="output -> channel holding its time derivative, e.g. {x: dx}")
+    wrt: str = Field("phase", description="input variable the derivatives refer to")
+    every: int = Field(1, ge=1, strict=True, description="use every k-th sample's derivative")
+
+
 class EvaluateSpec(_Strict):
     """How the learnt policy is measured.
 
@@ -110,6 +123,9 @@ class TaskSpec(_Strict):
     resample: PositiveInt | None = Field(
         None, description="cut each training demonstration to this many evenly spaced samples before learning"
     )
+    derivatives: DerivativesSpec | None = Field(
+        None, description="train on derivative observations too (policies that accept them, e.g. gp_derivative)"
+    )
     align: Component("aligner") | None = Field(None, description="temporal alignment of the demonstrations")  # type: ignore[valid-type]
     policy: Component("policy") = Field(description="the policy model")  # type: ignore[valid-type]
     adapt: list[Component("adaptation")] = Field(  # type: ignore[valid-type]
@@ -143,6 +159,12 @@ class TaskSpec(_Strict):
         for i, var in enumerate(self.inputs):
             if var.type == "categorical" and not var.levels:
                 problems.append((("inputs", i, "levels"), "a categorical input needs its levels"))
+        if self.derivatives is not None:
+            for out in self.derivatives.channels:
+                if out not in self.outputs:
+                    problems.append((("derivatives", "channels", out), f"{out!r} is not one of the outputs {self.outputs}"))
+            if self.derivatives.wrt not in [v.name for v in self.inputs]:
+                problems.append((("derivatives", "wrt"), f"{self.derivatives.wrt!r} is not one of the inputs"))
         if len(set(self.outputs)) != len(self.outputs):
             problems.append((("outputs",), "output names must be unique"))
         if self.evaluate.protocol == "train_test" and self.evaluate.test is not None and not self.evaluate.test:

@@ -1,0 +1,72 @@
+"""The pipeline (lfdkit.pipeline): derivative observations from velocity channels, held-out demos."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lfdkit
+from lfdkit.data.demonstration import Demonstration
+from lfdkit.data.formats import write_npz
+from lfdkit.errors import LfdkitError
+
+TASK = """\
+name: velocities
+demonstrations: {type: files, paths: ["demos/*.npz"]}
+outputs: [y]
+derivatives: {channels: {y: dy}}
+policy:
+  type: gp_derivative
+  kernel: {type: se, lengthscale: 0.3, variance: 1.0}
+  noise: 0.0001
+  optimize: false
+evaluate: {protocol: none}
+report: {plots: false}
+"""
+
+
+@pytest.fixture
+def velocity_task(tmp_path: Path) -> Path:
+    """Demonstrations y(t) = sin(2 pi t / T) of different durations T, with their velocities."""
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    for k, T in enumerate((2.0, 2.5, 3.0)):
+        t = np.linspace(0.0, T, 25)
+        y = np.sin(2 * np.pi * t / T)
+        dy = 2 * np.pi / T * np.cos(2 * np.pi * t / T)  # per second
+        write_npz(Demonstration(name=f"d{k}", t=t, channels={"y": y, "dy": dy}), folder / f"d{k}.npz")
+    path = tmp_path / "task.yaml"
+    path.write_text(TASK)
+    return path
+
+
+def test_velocities_become_phase_derivatives(velocity_task: Path, tmp_path: Path) -> None:
+    lfdkit.run(velocity_task, out=tmp_path / "out")
+    policy = lfdkit.load_policy(tmp_path / "out" / "policy")
+    s = np.linspace(0.05, 0.95, 7)[:, None]
+    d = policy.predict_derivative(s)
+    # dy/ds = dy/dt * T = 2 pi cos(2 pi s) for every duration T
+    np.testing.assert_allclose(d.mean[:, 0], 2 * np.pi * np.cos(2 * np.pi * s[:, 0]), atol=0.05)
+
+
+def test_policy_without_derivative_support(velocity_task: Path, tmp_path: Path) -> None:
+    velocity_task.write_text(TASK.replace("type: gp_derivative", "type: gp"))
+    with pytest.raises(LfdkitError, match="does not take derivative observations"):
+        lfdkit.run(velocity_task, out=tmp_path / "out")
+
+
+def test_derivative_output_must_be_an_output(velocity_task: Path) -> None:
+    velocity_task.write_text(TASK.replace("{y: dy}", "{z: dz}"))
+    with pytest.raises(LfdkitError, match="derivatives.channels.z: 'z' is not one of the outputs"):
+        lfdkit.load_task(velocity_task)
+
+
+def test_holdout_is_never_learnt_from(velocity_task: Path, tmp_path: Path) -> None:
+    text = TASK.replace("derivatives: {channels: {y: dy}}\n", "").replace("gp_derivative", "gp")
+    text = text.replace("evaluate: {protocol: none}", "evaluate: {protocol: leave_one_out, holdout: {demo: [9]}}")
+    velocity_task.write_text(text)
+    with pytest.raises(LfdkitError, match="evaluate.holdout: no demonstration matches"):
+        lfdkit.run(velocity_task, out=tmp_path / "out")
+    assert not (tmp_path / "out").exists()
