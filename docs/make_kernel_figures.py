@@ -194,6 +194,63 @@ def anova_figure(name: str, comb: str, title: str) -> None:
     _figure(name, K, (np.arange(len(X)), "(category, rho) grid"), draw, title)
 
 
+def task_676(rho, iota, kappa):
+    """Thesis (6.76): a task over phase rho, integer iota and category kappa (0 lin, 1 sin, 2 dsin).
+
+    The extracted text reads ``exp(1.2 rho iota)`` for the *damped* sinusoid; we take the damped
+    ``exp(-1.2 rho iota)`` (the minus sign is presumably lost in the extraction)."""
+    lin = 0.2 - rho * iota / 10
+    sin = 0.3 * np.sin(5 * np.pi * rho - iota / 2 + np.pi / 4)
+    dsin = 0.1 + 0.3 * np.sin(3 * np.pi * rho - np.pi / 2) * np.exp(-1.2 * rho * iota)
+    return np.choose(kappa.astype(int), [lin, sin, dsin])
+
+
+def mixed_figure() -> dict:
+    """Thesis figure 6.21: ANOVA of SE(rho), SE on integers and a group compound symmetry (one
+    group per category) learnt from samples of (6.76); returns the learnt category correlations."""
+    from lfdkit.gp.kernels.categorical import GroupCompoundSymmetry
+
+    rng = np.random.default_rng(0)
+    rho = np.linspace(0, 1, 15)
+    X = np.array([[r, i, k] for k in range(3) for i in range(1, 6) for r in rho], dtype=float)
+    y = task_676(X[:, 0], X[:, 1], X[:, 2]) + 0.01 * rng.standard_normal(len(X))
+    spec = {"type": "gp", "noise": 0.01, "restarts": 2, "kernel": {"type": "anova", "kernels": [
+        {"type": "se", "lengthscale": 0.2, "active_dims": [0]},
+        {"type": "integer", "kernel": {"type": "se", "lengthscale": 2.0}, "active_dims": [1]},
+        {"type": "group_compound_symmetry", "groups": [0, 1, 2], "active_dims": [2]}]}}
+    policy = lfdkit.build("policy", spec)
+    policy.fit(X, y)
+    kernel = policy.gps[0].kernel
+    gcs = next(k for k in kernel.kernels if isinstance(k, GroupCompoundSymmetry))
+    C = gcs.level_matrix().detach().numpy()
+    corr = C / np.sqrt(np.outer(np.diag(C), np.diag(C)))
+    fig, axes = plt.subplots(1, 4, figsize=(11, 2.8), gridspec_kw={"width_ratios": [1.2, 1, 1, 1]})
+    im = axes[0].imshow(kernel(X), cmap="viridis", interpolation="nearest")
+    fig.colorbar(im, ax=axes[0], fraction=0.046, pad=0.04).ax.tick_params(labelsize=7)
+    axes[0].set_title("(a) learnt training covariance\n(blocks: lin, sin, dsin; sub-blocks: iota)", fontsize=8)
+    grid = np.linspace(0, 1, 100)
+    for k, (ax, name) in enumerate(zip(axes[1:], ("lin", "sin", "dsin"))):
+        for i in range(1, 6):
+            Xs = np.column_stack([grid, np.full(100, i), np.full(100, k)])
+            ax.plot(grid, policy.predict(Xs).mean[:, 0], color=f"C{i - 1}", lw=1.2, label=f"iota {i}")
+            ax.plot(grid, task_676(grid, np.full(100, i), np.full(100, k)), color=f"C{i - 1}", ls=":", lw=0.8)
+            tr = (X[:, 1] == i) & (X[:, 2] == k)
+            ax.plot(X[tr, 0], y[tr], "k.", ms=2)
+        ax.set_title(f"(b) posterior mean, kappa = {name}", fontsize=8)
+        ax.set_xlabel("rho", fontsize=8)
+    for ax in axes:
+        ax.tick_params(labelsize=7)
+    axes[1].legend(fontsize=6)
+    fig.suptitle("task (6.76): ANOVA of se(rho), integer se(iota), group compound symmetry(kappa); dotted: truth",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(OUT / "mixed_anova_676.png", dpi=DPI)
+    plt.close(fig)
+    Xt = np.array([[r, i, k] for k in range(3) for i in range(1, 6) for r in grid], dtype=float)
+    err = policy.predict(Xt).mean[:, 0] - task_676(Xt[:, 0], Xt[:, 1], Xt[:, 2])
+    return {"category_correlation": np.round(corr, 3).tolist(), "rmse_on_grid": float(np.sqrt(np.mean(err**2)))}
+
+
 def kernel_figures() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     real_kernel("se", {"type": "se", "lengthscale": 0.7}, "se: lengthscale 0.7")
@@ -243,6 +300,7 @@ def kernel_figures() -> None:
     anova_figure("anova", "anova", "anova (6.75): se(rho) and compound symmetry(kappa)")
     anova_figure("anova_sum", "sum", "sum (6.73) of the same kernels")
     anova_figure("anova_product", "product", "product (6.74) of the same kernels")
+    print("task (6.76):", mixed_figure())
 
 
 def letters_figures(run: Path) -> None:
@@ -257,7 +315,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--letters", type=Path, help="output folder of `lfdkit run tasks/letters.yaml`")
     ap.add_argument("--only-letters", action="store_true", help="skip the kernel figures")
+    ap.add_argument("--only-mixed", action="store_true", help="only the figure of task (6.76)")
     args = ap.parse_args()
+    if args.only_mixed:
+        OUT.mkdir(parents=True, exist_ok=True)
+        print("task (6.76):", mixed_figure())
+        return
     if not args.only_letters:
         kernel_figures()
     if args.letters:
