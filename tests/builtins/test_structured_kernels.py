@@ -61,3 +61,31 @@ def test_resolve_pose_names_to_six_columns():
     assert out["kernels"][0]["active_dims"] == [1, 2, 3, 4, 5, 6]
     assert out["kernels"][1] == {"type": "compound_symmetry", "active_dims": [7], "levels": ["a", "b"]}
     assert out["kernels"][2]["active_dims"] == [0, 7]
+
+
+def test_letters_task_file_and_a_small_fit():
+    from pathlib import Path
+
+    import numpy as np
+
+    from lfdkit.data.letters import load_letters
+    from lfdkit.metrics import r2
+
+    task = lfdkit.load_task(Path(__file__).resolve().parents[2] / "tasks" / "letters.yaml")
+    assert [v.name for v in task.inputs] == ["phase", "size", "letter"]
+    assert set(task.evaluate.variants) == {"anova_se", "product_se", "sum_se", "product_matern", "sum_matern"}
+    for spec in [task.policy] + [v.policy for v in task.evaluate.variants.values()]:
+        spec.build()
+    data = load_letters(letters=["C", "S"], sizes=[3, 4, 5], demos=[0, 1, 2])
+    test = [d.name for d in data if d.attrs["demo"] == 2 and d.attrs["size"] == 4]
+    train, held = data.split(test)
+    lv = {"letter": ["C", "S"]}
+    X, Y = train.resample(15).design(["phase", "size", "letter"], ["x", "y"], levels=lv)
+    Xt, Yt = held.subsample(10).design(["phase", "size", "letter"], ["x", "y"], levels=lv)
+    mapping = task.policy.to_mapping()
+    mapping["kernel"]["kernels"][2]["levels"] = 2
+    policy = lfdkit.build("policy", {**mapping, "restarts": 0, "maxiter": 60})
+    policy.fit(X, Y)
+    assert policy.fit_info["n_unique"] == 15 * 6
+    assert r2(Yt, policy.predict(Xt).mean) > 0.9
+    assert np.isfinite(policy.log_marginal_likelihood())
