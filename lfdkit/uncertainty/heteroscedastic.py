@@ -34,7 +34,10 @@ the log-variance estimate (``E[log sigma^2] = mu_z``, ``Var[log sigma^2] = s_z^2
 ``r`` is Student-t with ``2 alpha`` degrees of freedom and scale^2 ``beta / alpha``; ``s_z^2`` is
 the z-GP's posterior variance plus the sampling variance of the log-variance estimate at the
 nearest replicated input (``Var log(chi^2_nu / nu)``, ``nu = a - 1``), unless ``dof`` fixes the
-degrees of freedom. The prediction carries ``dof`` and ``scale`` and evaluates ``logpdf`` /
+degrees of freedom. The variance of the mean added to the squared scale is at least
+``scale_r^2 / a`` where the nearest input has ``a >= 2`` replicates (the deviations of one
+demonstration are correlated along the phase, so its mean is known no better than a mean of
+``a`` draws: the classical t prediction interval ``s^2 (1 + 1/a)``). The prediction carries ``dof`` and ``scale`` and evaluates ``logpdf`` /
 ``interval`` exactly; ``var`` stays the Gaussian (6.41) variance.
 
 Units: as :class:`~lfdkit.policies.gp.GPPolicy` (``normalize_y``); ``sigma_r^2`` is in output
@@ -343,6 +346,7 @@ class HeteroscedasticGPPolicy:
         mu, var = p.mean, p.var
         nu = np.maximum(counts - 1, 1).astype(np.float64)
         self._nu_u = nu
+        self._a_u = counts.astype(np.float64)
         history = []
         converged = False
         for it in range(self.model.max_iter):
@@ -544,19 +548,24 @@ class HeteroscedasticGPPolicy:
         dof = scale = None
         s2z = vz
         if self.model.predictive == "student_t":
+            Xu = self._reps.unique
+            near = np.argmin(np.sum((Xs[:, None, :] - Xu[None, :, :]) ** 2, 2), 1)
+            nu_near = self._nu_u[near]
             if self.model.dof is not None:
                 alpha = np.full_like(mz, self.model.dof / 2)
             else:
                 # sampling variance of the log-variance estimate at the nearest unique input
-                Xu = self._reps.unique
-                near = np.argmin(np.sum((Xs[:, None, :] - Xu[None, :, :]) ** 2, 2), 1)
-                samp = np.array([sp.polygamma(1, a / 2) for a in self._nu_u])[near]
-                s2z = vz + samp[:, None]
+                s2z = vz + sp.polygamma(1, nu_near / 2)[:, None]
                 alpha = inverse_trigamma(s2z)
             beta = np.exp(mz + sp.digamma(alpha))
             dof = 2 * alpha
-            other = g.latent_var + (g.noise_var - task_var)
-            scale = np.sqrt(beta / alpha + other)
+            task_scale2 = beta / alpha
+            # uncertainty of the mean: at least the sampling variance of a mean of a replicates
+            # (the deviations of one demonstration are correlated along the phase, which the
+            # white model's latent variance ignores): the t prediction interval s^2 (1 + 1/a)
+            a = self._a_u[near][:, None]
+            mean_var = np.where(a >= 2, np.maximum(g.latent_var, task_scale2 / a), g.latent_var)
+            scale = np.sqrt(task_scale2 + mean_var + (g.noise_var - task_var))
         return HeteroscedasticPrediction(
             mean=g.mean, var=g.var, latent_var=g.latent_var, noise_var=g.noise_var, cov=g.cov,
             latent_cov=g.latent_cov, task_var=task_var, log_task_var=mz, log_task_var_var=s2z,
@@ -590,6 +599,7 @@ class HeteroscedasticGPPolicy:
         m = self._Y.shape[1]
         arrays: dict[str, np.ndarray] = {"X": self._X, "Y": self._Y, "groups": self._groups,
                                          "y_mean": self._y_mean, "y_std": self._y_std, "nu_u": self._nu_u,
+                                         "a_u": self._a_u,
                                          "sr2_train": self._sr2_train}
         outputs = []
         for j in range(m):
@@ -618,6 +628,7 @@ class HeteroscedasticGPPolicy:
         self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
         self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)
         self._nu_u = np.asarray(arrays["nu_u"], dtype=np.float64)
+        self._a_u = np.asarray(arrays["a_u"], dtype=np.float64)
         self._reps = find_replicates(X)
         self._zgps, self._zbar = [], []
         for j, out in enumerate(meta["outputs"]):

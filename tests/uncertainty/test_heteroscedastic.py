@@ -140,6 +140,10 @@ def test_student_t_predictive():
     lo, hi = p.interval(0.95)
     np.testing.assert_allclose(hi - p.mean, st.t.ppf(0.975, p.dof) * p.scale)
     np.testing.assert_allclose(p.logpdf(p.mean), st.t.logpdf(0, p.dof, scale=p.scale))
+    # the mean's uncertainty is at least that of a mean of 6 replicates: scale^2 >= s^2 (1 + 1/6)
+    alpha = p.dof / 2
+    s2 = np.exp(p.log_task_var + sp.digamma(alpha)) / alpha
+    assert np.all(p.scale ** 2 >= s2 * (1 + 1 / 6) * (1 - 1e-12))
     fixed = het_policy(max_iter=3, dof=4.0).fit(X, Y).predict(xs)
     np.testing.assert_allclose(fixed.dof, 4.0)
     g = het_policy(max_iter=3, predictive="gaussian").fit(X, Y).predict(xs)
