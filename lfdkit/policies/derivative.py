@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -31,50 +31,6 @@ from lfdkit.gp.optimize import maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
 from lfdkit.inputs import as_design
 from lfdkit.policies.gp import Prediction
-
-
-def derivative_observations(
-    demos: Iterable[Any], outputs: Sequence[str], channels: Mapping[str, str], wrt: str = "phase"
-) -> np.ndarray:
-    """Derivative targets dY (N, m) for :meth:`DerivativeGPPolicy.fit`, row for row as
-    ``Dataset.design`` stacks the demonstrations (so ``dX = X``).
-
-    Args:
-        demos: the training demonstrations (``lfdkit.data.Demonstration``, possibly resampled or
-            DTW-aligned), in the order of the design matrix.
-        outputs: the m output names, in order.
-        channels: output name -> the channel holding its *time* derivative (e.g.
-            ``{"x": "dx", "y": "dy"}`` for LASA, mm/s); outputs not listed get NaN (no
-            derivative observation).
-        wrt: the input the derivative refers to: ``"phase"``, ``"t"`` or another channel/attr
-            strictly increasing along each demonstration.
-
-    Each channel is converted by the chain rule dy/du = dy/dt * dt/du
-    (:func:`lfdkit.gp.derivatives.time_to_input_derivative`), t being the recording time: the
-    ``source_time`` channel of an aligned demonstration, else its ``t``. For the phase of an
-    unaligned demonstration of duration T this is T * dy/dt.
-    """
-    from lfdkit.gp.derivatives import time_to_input_derivative
-
-    unknown = sorted(set(channels) - set(outputs))
-    if unknown:
-        raise ValueError(f"derivative channels given for {unknown}, which are not outputs ({list(outputs)})")
-    blocks = []
-    for d in demos:
-        u = np.asarray(d.column(wrt), dtype=np.float64)
-        t_src = np.asarray(d.channels["source_time"] if "source_time" in d.channels else d.t, dtype=np.float64)
-        cols = []
-        for o in outputs:
-            if o not in channels:
-                cols.append(np.full(len(u), np.nan))
-                continue
-            if channels[o] not in d.channels:
-                raise ValueError(f"demonstration {d.name!r} has no channel {channels[o]!r} (derivative of {o!r})")
-            cols.append(time_to_input_derivative(d.channels[channels[o]], t_src, u))
-        blocks.append(np.column_stack(cols))
-    if not blocks:
-        raise ValueError("no demonstrations")
-    return np.concatenate(blocks)
 
 
 def _as_2d(a: np.ndarray, name: str, cols: int | None = None, allow_nan: bool = False) -> np.ndarray:

@@ -147,23 +147,3 @@ def test_joint_value_and_derivative_prediction():
     np.testing.assert_allclose(j["cov"][:, :, 1, 1], d.latent_var, rtol=1e-9, atol=1e-10)
     assert np.all(j["cov"][:, :, 0, 1] ** 2 <= j["cov"][:, :, 0, 0] * j["cov"][:, :, 1, 1] + 1e-12)
 
-
-def test_derivative_observations_from_demonstrations():
-    from lfdkit.alignment.align import DTWAligner
-    from lfdkit.data.lasa import load_lasa
-    from lfdkit.policies.derivative import derivative_observations
-
-    data = load_lasa(["GShape"], demos=[0, 1, 2], subsample=20)
-    X, Y = data.design(["phase"], ["x", "y"])
-    dY = derivative_observations(data, ["x", "y"], {"x": "dx"}, "phase")
-    assert dY.shape == Y.shape and np.all(np.isnan(dY[:, 1]))
-    np.testing.assert_allclose(dY[:50, 0], data[0].duration * data[0]["dx"], rtol=1e-12)
-    aligned = DTWAligner().align(list(data), channels=["x", "y"])
-    dYa = derivative_observations(aligned, ["x", "y"], {"x": "dx", "y": "dy"})
-    fd = np.concatenate([np.gradient(d["x"], d.phase) for d in aligned])
-    inner = np.concatenate([np.arange(3, len(d) - 3) + 50 * i for i, d in enumerate(aligned)])
-    assert np.median(np.abs(dYa[inner, 0] - fd[inner])) < 0.05 * np.median(np.abs(fd[inner]))
-    with pytest.raises(ValueError, match="not outputs"):
-        derivative_observations(data, ["x"], {"z": "dx"})
-    with pytest.raises(ValueError, match="no channel"):
-        derivative_observations(data, ["x"], {"x": "vx"})
