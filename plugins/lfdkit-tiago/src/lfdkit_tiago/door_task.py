@@ -298,7 +298,7 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
         ref_prev = xzt.copy()
         p_d, R_d = task_to_world(lay, grasp_rot, xzt)
         p_d = p_d + (grasp_pos - lay.grasp)
-        tw_d = np.concatenate([rate[0] * lay.pull + rate[1] * lay.to_hinge, [0.0, 0.0, rate[2]]])
+        tw_d = np.concatenate([rate[0] * lay.pull + rate[1] * lay.to_hinge, [0.0, 0.0, lay.open_sign * rate[2]]])
         T_now = ctrl.ee_kin.fk(sim.q())[0]
         wrench = ft.update(T_now[:3, 3])
         adm.step(dt, wrench)
