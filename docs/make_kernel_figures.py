@@ -306,9 +306,15 @@ def kernel_figures() -> None:
 def letters_figures(run: Path) -> None:
     from lfdkit.report.letters import plot_letters, plot_training_covariance
 
+    from lfdkit.data.letters import load_letters
+    from lfdkit.report.letters import plot_generalisation
+
     policy = lfdkit.load_policy(run / "policy")
     plot_training_covariance(policy, OUT / "letters_covariance.png", dpi=DPI)
     plot_letters(policy, OUT / "letters_policy.png", dpi=DPI)
+    task = lfdkit.load_task(Path(__file__).resolve().parents[1] / "tasks" / "letters.yaml")
+    scores = plot_generalisation(task.policy.to_mapping(), load_letters(), OUT / "letters_generalisation.png", dpi=DPI)
+    print("letters generalisation (letter C, size 4):", scores)
 
 
 def main() -> None:

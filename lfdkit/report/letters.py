@@ -93,4 +93,54 @@ def plot_letters(policy: Any, path: str | Path, letters: Sequence[str] = ("C", "
     return path
 
 
-__all__ = ["plot_letters", "plot_training_covariance"]
+def plot_generalisation(policy_spec: Any, dataset: Any, path: str | Path, letter: str = "C",
+                        levels: Sequence[str] = ("C", "G", "N", "S"), target: int = 4,
+                        splits: Sequence[tuple[str, Sequence[int]]] = (("interpolation", (3, 5)),
+                                                                       ("extrapolation", (5, 6))),
+                        resample: int = 25, dpi: int = 100) -> dict[str, float]:
+    """Thesis figure 6.34 b-c: fit ``policy_spec`` on the demonstrations of the given sizes and
+    predict ``letter`` at size ``target``; returns the R² of each panel on the held-out size."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import lfdkit
+    from lfdkit.metrics import r2
+
+    names, lv = ["phase", "size", "letter"], {"letter": list(levels)}
+    code = list(levels).index(letter)
+    rho = np.linspace(0, 1, 200)
+    Xs = np.column_stack([rho, np.full(200, target), np.full(200, code)])
+    truth = dataset.where(letter=letter, size=target)
+    fig, axes = plt.subplots(1, len(splits), figsize=(3.3 * len(splits), 3.2), squeeze=False)
+    scores = {}
+    for ax, (label, sizes) in zip(axes[0], splits):
+        train = dataset.where(size=list(sizes))
+        X, Y = train.resample(resample).design(names, ["x", "y"], levels=lv)
+        policy = lfdkit.build("policy", policy_spec)
+        policy.fit(X, Y)
+        p = policy.predict(Xs)
+        Xt, Yt = truth.design(names, ["x", "y"], levels=lv)
+        scores[label] = float(r2(Yt, policy.predict(Xt).mean))
+        for d in truth:
+            ax.plot(d["x"], d["y"], color="0.6", lw=0.6)
+        for d in train.where(letter=letter):
+            ax.plot(d["x"], d["y"], color="g", lw=0.4, alpha=0.5)
+        sd = np.sqrt(p.var)
+        ax.plot(p.mean[:, 0], p.mean[:, 1], color="C0", lw=1.5, label=f"mean, size {target}")
+        k = slice(0, None, 20)  # 95% intervals of x and y at every 20th phase
+        ax.errorbar(p.mean[k, 0], p.mean[k, 1], xerr=1.96 * sd[k, 0], yerr=1.96 * sd[k, 1], fmt="none",
+                    ecolor="C0", elinewidth=0.8, capsize=1.5)
+        ax.set_title(f"{label}: train sizes {list(sizes)}\nR² on size {target} = {scores[label]:.3f}", fontsize=8)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=6)
+    fig.suptitle(f"letter {letter}: grey held-out demonstrations, green training ones", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(Path(path), dpi=dpi)
+    plt.close(fig)
+    return scores
+
+
+__all__ = ["plot_generalisation", "plot_letters", "plot_training_covariance"]
