@@ -94,7 +94,7 @@ def _min_eig_ratio(k, X):
 def test_psd_on_random_rotations_at_the_limit_and_not_above():
     rng = np.random.default_rng(6)
     X = random_rotations(400, rng)
-    for form, nu in [("se", 2.5), ("matern", 0.5), ("matern", 2.5)]:
+    for form, nu in [("se", 2.5), ("matern", 0.5), ("matern", 1.5), ("matern", 2.5)]:
         prof = "se" if form == "se" else nu
         limit = PD_LENGTHSCALE_LIMIT[("so3", prof)]
         k = SE3Stationary(form=form, nu=nu, lengthscale=limit, rho=(1.0, 0.0))
