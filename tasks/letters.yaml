@@ -17,6 +17,8 @@
 # The task's own policy is ANOVA + Matern 5/2; the variants are the other five designs.
 # Named splits refit the task's policy: interpolation (train sizes 3, 5; test size 4) and
 # extrapolation (train sizes 5, 6; test size 4), thesis figure 6.34 b-c.
+# Measured (seed 0) in docs/kernels.md. 9 fits with 4 restarts each: about 5 min on 2 cores; on a
+# busy machine run it with OMP_NUM_THREADS=1 (torch's 2 threads were ~80x slower under contention).
 name: letters
 description: learning to write, letters x sizes, product / sum / ANOVA kernels (thesis 6.6.2)
 seed: 0
