@@ -33,6 +33,8 @@ def test_extra_keys_and_bad_values_are_rejected():
     with pytest.raises(ValidationError):
         TiagoBackendSpec(door_radii=[1.5])
     with pytest.raises(ValidationError):
+        TiagoBackendSpec(door_radii=[0.2])
+    with pytest.raises(ValidationError):
         TiagoBackendSpec(admittance={"c2": 2.0})
 
 

@@ -11,7 +11,7 @@ The scene is laid out in the robot's base frame (base_footprint at the world
 origin, facing +x): by default the robot stands beside the door, the closed
 panel runs along +x on its right (y = -0.7 m), the hinge in front of the
 handle, and the door opens towards the robot (pull = +y).  Then the whole handle
-arc for radii 0.35-0.75 m opened to 80 deg lies in the right arm's workspace and
+arc for radii 0.30-0.85 m opened to 80 deg lies in the right arm's workspace and
 the panel sweeps clear of the robot (see :class:`DoorParams`; found by a
 reachability search with the cascade as IK).
 """
@@ -36,7 +36,7 @@ class DoorParams:
     door_yaw_deg about the vertical (0: the pull direction is -x, straight at the
     robot), hinge_side "left" or "right" of the handle as seen by the robot.
     The defaults (beside the door, door_yaw_deg = -90, hinge in front) put the arc
-    of doors of radius 0.35-0.75 m opened to 80 deg inside the right arm's
+    of doors of radius 0.30-0.85 m opened to 80 deg inside the right arm's
     workspace, with the panel clear of the robot.
     """
 

@@ -10,8 +10,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from lfdkit.spec.base import ComponentSpec
 from lfdkit.spec.types import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt, UnitFloat
 
-#: door radii the default scene keeps inside the right arm's workspace (opened to 80 deg), m
-DoorRadius = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.3, le=0.8)]
+#: door radii the default scene keeps inside the right arm's workspace (opened to 80 deg; 0.30-0.85 m tested), m
+DoorRadius = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.3, le=0.9)]
 
 
 class AdmittanceSpec(BaseModel):
@@ -83,7 +83,7 @@ class TiagoBackendSpec(ComponentSpec):
 
     kind: ClassVar[str] = "backend"
     type: Literal["pybullet_tiago"] = "pybullet_tiago"
-    door_radii: list[DoorRadius] = Field([0.55, 0.75], min_length=1, description="door radii to open, m (0.3-0.8)")
+    door_radii: list[DoorRadius] = Field([0.55, 0.75], min_length=1, description="door radii to open, m (0.3-0.9)")
     target_angle_deg: PositiveFloat | None = Field(None, lt=120, description="door target angle, deg (default: the task's)")
     hinge_damping: NonNegativeFloat = Field(3.0, description="viscous hinge damping, N m s/rad")
     hinge_friction: NonNegativeFloat = Field(0.2, description="Coulomb hinge friction, N m")
