@@ -30,6 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"lfdkit {__version__}")
     p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     p.add_argument("--trace-hooks", action="store_true", help="print every plugin hook call on stderr")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="torch threads for the numerics (default: $LFDKIT_THREADS or 1; small dense GP "
+                        "problems are fastest on one thread, and much slower on several when cores are busy)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a task: acquire, align, learn, adapt, execute, evaluate, report")
@@ -47,6 +50,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    _set_threads(args.threads)
     from lfdkit.pipeline import run_task
     from lfdkit.spec.validate import load_task_file
 
@@ -95,6 +99,15 @@ def _cmd_schema(args: argparse.Namespace) -> int:
     return 0
 
 
+def _set_threads(n: int | None) -> None:
+    if n is None:
+        n = int(os.environ.get("LFDKIT_THREADS", "1") or 1)
+    if n > 0:
+        import torch
+
+        torch.set_num_threads(n)
+
+
 COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "plugins": _cmd_plugins, "schema": _cmd_schema}
 
 
@@ -116,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("lfdkit: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into e.g. `head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

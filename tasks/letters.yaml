@@ -1,6 +1,7 @@
 # Learning to write (thesis 6.6.2, Tables 6.1 and 6.2): one GP policy for several letters and sizes.
 #
-# Inputs (columns in this order; kernels name them by active_dims):
+# Inputs (design-matrix columns in this order; kernels pick theirs by name with active_dims,
+# and compound_symmetry takes its levels from the categorical input):
 #   0  phase  rho   real         (t - t0) / (t_end - t0) in [0, 1]
 #   1  size   iota  integer      height = size x 8 mm, sizes 2..6
 #   2  letter kappa categorical  C, G, N, S (LASA letter shapes standing in for the thesis' A-D)
@@ -38,12 +39,12 @@ policy:
   kernel: &anova_matern
     type: anova
     kernels:
-      - {type: matern, nu: 2.5, lengthscale: 0.1, active_dims: [0]}
+      - {type: matern, nu: 2.5, lengthscale: 0.1, active_dims: [phase]}
       - type: integer
         warp: {type: uniform, low: 2, high: 6}
         kernel: {type: cosine, beta: 1.0}
-        active_dims: [1]
-      - {type: compound_symmetry, levels: 4, shared_variance: 0.1, category_variance: 1.0, active_dims: [2]}
+        active_dims: [size]
+      - {type: compound_symmetry, shared_variance: 0.1, category_variance: 1.0, active_dims: [letter]}
   noise: 0.001
   restarts: 4               # random restarts of L-BFGS-B: with 1, product+SE stops in a local optimum (R2 0.81)
 evaluate:
@@ -60,12 +61,12 @@ evaluate:
         kernel:
           type: anova
           kernels: &se_parts
-            - {type: se, lengthscale: 0.1, active_dims: [0]}
+            - {type: se, lengthscale: 0.1, active_dims: [phase]}
             - type: integer
               warp: {type: uniform, low: 2, high: 6}
               kernel: {type: cosine, beta: 1.0}
-              active_dims: [1]
-            - {type: compound_symmetry, levels: 4, shared_variance: 0.1, category_variance: 1.0, active_dims: [2]}
+              active_dims: [size]
+            - {type: compound_symmetry, shared_variance: 0.1, category_variance: 1.0, active_dims: [letter]}
     product_se:
       policy: {type: gp, noise: 0.001, restarts: 4, kernel: {type: product, kernels: *se_parts}}
     sum_se:
@@ -78,12 +79,12 @@ evaluate:
         kernel:
           type: product
           kernels: &matern_parts
-            - {type: matern, nu: 2.5, lengthscale: 0.1, active_dims: [0]}
+            - {type: matern, nu: 2.5, lengthscale: 0.1, active_dims: [phase]}
             - type: integer
               warp: {type: uniform, low: 2, high: 6}
               kernel: {type: cosine, beta: 1.0}
-              active_dims: [1]
-            - {type: compound_symmetry, levels: 4, shared_variance: 0.1, category_variance: 1.0, active_dims: [2]}
+              active_dims: [size]
+            - {type: compound_symmetry, shared_variance: 0.1, category_variance: 1.0, active_dims: [letter]}
     sum_matern:
       policy: {type: gp, noise: 0.001, restarts: 4, kernel: {type: sum, kernels: *matern_parts}}
   splits:

@@ -57,3 +57,11 @@ def task_file(tmp_path: Path, demo_dir: Path) -> Path:
     path = tmp_path / "task.yaml"
     path.write_text(VALID_TASK)
     return path
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_torch_thread() -> None:
+    """Small dense GP problems run fastest on one thread (and far slower on two when cores are busy)."""
+    import torch
+
+    torch.set_num_threads(1)

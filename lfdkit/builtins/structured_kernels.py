@@ -318,7 +318,7 @@ def _variables(inputs: Sequence[Any]) -> list[dict[str, Any]]:
     return out
 
 
-def resolve_input_names(mapping: Any, inputs: Sequence[Any]) -> Any:
+def resolve_input_names(mapping: Any, inputs: Sequence[Any], strict: bool = True) -> Any:
     """A copy of a (raw) kernel or policy mapping with input names in ``active_dims`` replaced by
     column numbers.
 
@@ -330,7 +330,8 @@ def resolve_input_names(mapping: Any, inputs: Sequence[Any]) -> Any:
 
     A ``compound_symmetry`` mapping without ``levels`` whose single column is a categorical
     input with levels gets ``levels`` from it. An unknown name raises ``ValueError`` naming the
-    known ones. Integers are left as they are.
+    known ones (with ``strict=False`` it is left in place, for validation to report where it
+    stands). Integers are left as they are.
     """
     variables = _variables(inputs)
     index: dict[str, list[int]] = {}
@@ -346,6 +347,8 @@ def resolve_input_names(mapping: Any, inputs: Sequence[Any]) -> Any:
     def cols(x: Any) -> list[Any]:
         if isinstance(x, str):
             if x not in index:
+                if not strict:
+                    return [x]
                 raise ValueError(f"active_dims: {x!r} is not a task input; inputs are {', '.join(index) or 'none'}")
             return index[x]
         return [x]

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
 from lfdkit.spec.base import Component
 from lfdkit.spec.types import PositiveInt, UnitFloat
@@ -136,6 +136,38 @@ class TaskSpec(_Strict):
     report: ReportSpec = Field(default_factory=ReportSpec, description="plots and report options")
 
     _source_path: Path | None = PrivateAttr(None)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _input_names_to_columns(cls, data: Any) -> Any:
+        """Kernels may name task inputs in ``active_dims`` (``[phase]``); replace them by columns.
+
+        An unknown name is left in place, so that it is reported at its own line as not a column.
+        """
+        if not isinstance(data, dict) or not isinstance(data.get("inputs", []), list):
+            return data
+        from lfdkit.builtins.structured_kernels import resolve_input_names
+
+        inputs = data.get("inputs") or [{"name": "phase"}]
+        if not all(isinstance(v, dict) and isinstance(v.get("name"), str) for v in inputs):
+            return data
+
+        def resolve(mapping: Any) -> Any:
+            try:
+                return resolve_input_names(mapping, inputs, strict=False)
+            except (ValueError, TypeError, KeyError):  # malformed input list: reported by validation
+                return mapping
+
+        data = dict(data)
+        if "policy" in data:
+            data["policy"] = resolve(data["policy"])
+        evaluate = data.get("evaluate")
+        if isinstance(evaluate, dict) and isinstance(evaluate.get("variants"), dict):
+            evaluate = dict(evaluate)
+            evaluate["variants"] = {k: (dict(v, policy=resolve(v["policy"])) if isinstance(v, dict) and "policy" in v else v)
+                                    for k, v in evaluate["variants"].items()}
+            data["evaluate"] = evaluate
+        return data
 
     @property
     def base_dir(self) -> Path:

@@ -36,6 +36,8 @@ def _message(err: dict[str, Any]) -> str:
         if "type" not in value:
             return f"missing 'type' of this {kind}; installed {kind} types: {', '.join(names)}"
         return unknown_type_message(kind, value["type"], names)
+    if etype == "int_parsing" and isinstance(value, str) and "active_dims" in [str(x) for x in err["loc"]]:
+        return f"{value!r} is neither a column number nor the name of a task input (see 'inputs')"
     if etype == "extra_forbidden":
         return "unknown key"
     if etype == "missing":

@@ -118,3 +118,12 @@ def test_build_error_without_file() -> None:
 def test_build_unknown_kind() -> None:
     with pytest.raises(SpecError, match="unknown component kind 'kernal'"):
         validate_component("kernal", {"type": "se"})
+
+
+def test_kernel_columns_by_input_name(tmp_path: Path) -> None:
+    text = VALID_TASK.replace("    variance: 1.0\n", "    variance: 1.0\n    active_dims: [phase]\n")
+    path = tmp_path / "named.yaml"
+    path.write_text(text)
+    assert load_task_file(path).policy.kernel.active_dims == [0]
+    (msg,) = problems_of(tmp_path, text.replace("[phase]", "[phse]"))
+    assert ":13:19: policy.kernel.active_dims[0]: 'phse' is neither a column number nor the name of a task input" in msg
