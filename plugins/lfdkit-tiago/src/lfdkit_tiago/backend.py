@@ -71,7 +71,8 @@ class TiagoDoorBackend:
                 door=door, admittance=AdmittanceParams(**adm) if adm else DoorRunConfig().admittance,
                 duration=c.get("duration_s", 6.0), settle=c.get("settle_s", 2.0),
                 control_hz=c.get("control_hz", 240.0), adapt_period=c.get("adapt_period_s", 0.25),
-                torso_height=c.get("torso_height", 0.2), kinematics=c.get("kinematics", "pytorch_kinematics"), frames=c.get("frames", 4),
+                torso_height=c.get("torso_height", 0.2), kinematics=c.get("kinematics", "pytorch_kinematics"),
+                policy_samples=c.get("policy_samples", 401), frames=c.get("frames", 4),
                 image_size=tuple(c.get("image_size", (320, 240))), arc_retarget=c.get("arc_retarget", True),
             ))
         return configs

@@ -53,6 +53,7 @@ class DoorRunConfig:
     image_size: tuple[int, int] = (320, 240)
     stop_at_target: bool = True
     arc_retarget: bool = True  # re-target the policy's (x, z) onto the observed door arc at its theta
+    policy_samples: int = 401  # phases in [0, 1] at which the policy is evaluated; the reference interpolates
     kinematics: str = "pytorch_kinematics"  # or "pybullet": TCP pose/Jacobian source in the control tick
     max_hand_speed: float = 0.4  # m/s, slew limit of the reference (x, z): a jumping policy mean is smoothed
     max_hand_rate: float = 1.0  # rad/s, slew limit of the reference theta
@@ -265,7 +266,7 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
     p.changeConstraint(cons, maxForce=2000.0, physicsClientId=cid)
     grasp_pos, grasp_rot = tp.copy(), tR.copy()
 
-    grid = PolicyGrid(policy)
+    grid = PolicyGrid(policy, cfg.policy_samples)
     target = cfg.door.target_angle_deg
     n_ticks = int((cfg.duration + cfg.settle) / dt)
     frame_ticks = set(np.linspace(0, int(cfg.duration / dt), max(cfg.frames, 0)).astype(int).tolist()) if out_dir else set()
@@ -340,7 +341,7 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
                 try:
                     new_policy = adapt(np.array(obs_s), np.array(obs_x))
                     if new_policy is not None:
-                        grid = PolicyGrid(new_policy)
+                        grid = PolicyGrid(new_policy, cfg.policy_samples)
                         adapted += 1
                 except Exception:  # noqa: BLE001 - adaptation is optional; keep the current policy
                     adapt = None

@@ -99,6 +99,7 @@ class TiagoBackendSpec(ComponentSpec):
         False, description="without an 'adapt' in the context, condition the policy on the observed hand poses "
                            "with lfdkit.adaptation.via_points (thesis 6.6.1)")
     via_variance: PositiveFloat = Field(1e-5, description="variance of those via-points, output units squared")
+    policy_samples: PositiveInt = Field(401, ge=2, description="phases at which the policy is evaluated (evenly in [0, 1])")
     kinematics: Literal["pytorch_kinematics", "pybullet"] = Field(
         "pytorch_kinematics", description="source of the TCP pose/Jacobian in the control tick (equal to 1e-6)")
     torso_height: NonNegativeFloat = Field(0.2, le=0.35, description="torso lift reference (level 4), m")
