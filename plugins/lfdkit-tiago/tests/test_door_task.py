@@ -48,7 +48,8 @@ def test_opens_an_unseen_door_with_a_mismatched_policy(tmp_path):
 
     def adapt(phases, poses):
         calls.append(len(phases))
-        return None  # keep the current policy
+        # after a few observations, swap in the policy of the door seen so far
+        return AnalyticDoorPolicy(fit) if (fit := fit_door_radius(poses[:, 0], poses[:, 1])) else None
 
     cfg = DoorRunConfig(door=DoorParams(radius=0.45), duration=3.0, settle=0.5, frames=1, image_size=(64, 48))
     res = run_door(AnalyticDoorPolicy(0.55), cfg, tmp_path, adapt=adapt)
@@ -58,5 +59,6 @@ def test_opens_an_unseen_door_with_a_mismatched_policy(tmp_path):
     assert m["ee_tracking_rmse_m"] < 0.05
     assert abs(m["door_radius_fit_m"] - 0.45) < 0.02
     assert calls and calls == sorted(calls)
+    assert m["policy_adaptations"] > 0
     assert len(res.frames) == 2 and all((tmp_path / f).exists() for f in [f.split("/")[-1] for f in res.frames])
     assert math.isfinite(m["wbc_tick_median_ms"])

@@ -1,14 +1,18 @@
 """TIAGo opens a door in PyBullet following a learnt hand policy through admittance + WBC.
 
 Sequence: the arm is placed (kinematic IK through the cascade) at a pre-grasp in
-front of the handle, approaches it physically, the gripper closes and a fixed
-constraint welds the TCP to the handle.  Then, for t in [0, duration], the policy's
-mean hand pose at phase s = t / duration (task frame of :mod:`lfdkit_tiago.door`)
-is the reference x_d; the role-adaptive admittance turns x_d and the measured
-wrist wrench into the set-point x0; the 5-level cascade tracks x0.  Optionally,
-every ``adapt_period`` seconds the observed hand poses (forward kinematics) are
-handed to an ``adapt`` callable that returns a new policy (via-points, thesis 6.6.1).
-The run ends when the door reaches the target angle (or after ``settle`` s more).
+front of the handle, approaches it physically, the gripper closes and a point
+constraint holds the TCP on the handle bar (the hand may turn about the bar).
+Then, for t in [0, duration], the policy's mean hand pose at phase s = t / duration
+(task frame of :mod:`lfdkit_tiago.door`), slew-rate limited, is the reference x_d;
+the role-adaptive admittance turns x_d and the measured wrist wrench into the
+set-point x0; the cascade (limits > self-collision > position + tilt > yaw > torso >
+elbow) tracks x0.  Every ``adapt_period`` seconds the hand position (forward
+kinematics) is observed: the door radius is fitted and, with ``arc_retarget``, the
+reference is moved onto the observed arc at the policy's angle; the observations are
+also handed to an optional ``adapt`` callable that may return a new policy
+(via-points, thesis 6.6.1).  The run ends when the door reaches the target angle
+(or after ``settle`` s more).
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ is affine in the parameter values, the map parameters -> data is recovered
 once, exactly, by probing cvxpy's parametrised program, and each solve then
 costs one mat-vec plus an in-place data update of one persistent
 Clarabel solver and its solve (cvxpy's ``Problem.solve`` re-runs
-its Python chain and costs ~1 ms per level; this path ~0.1 ms).  The
+its Python chain and costs ~1-2 ms per level; this path ~0.13 ms).  The
 reference path :meth:`LevelQP.solve_cvxpy` goes through ``Problem.solve`` and
 is used by the tests to check the fast path.
 """
