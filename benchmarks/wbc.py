@@ -5,7 +5,9 @@ headless, door radius 0.55 m, 240 Hz) are recorded and replayed through each met
 
 * ``cascade5``: the 5-level hierarchical QP cascade of thesis 5.16-5.19 / Algorithm 2
   (joint limits > self-collision > 6-DoF end-effector pose > torso > elbow), cvxpy
-  formulation canonicalised once, Clarabel solvers updated in place (lfdkit's fast path);
+  formulation canonicalised once, Clarabel solvers updated in place (lfdkit's fast path),
+  a level whose unconstrained optimum is feasible skips Clarabel (exact);
+* ``cascade5_no_shortcut``: the same, always calling Clarabel;
 * ``cascade5_cvxpy``: the same cascade solved level by level through cvxpy's
   ``Problem.solve(solver=CLARABEL)`` (on every 10th tick: it is slow);
 * ``nullspace``: the closed-form null-space projection (5.13)-(5.14) of the three
@@ -56,7 +58,8 @@ def main() -> None:
     duration = args.ticks / hz
     cfg = DoorRunConfig(door=DoorParams(radius=0.55), duration=0.85 * duration, settle=0.15 * duration + 0.01,
                         control_hz=hz, frames=0, stop_at_target=False)
-    times: dict[str, list[float]] = {"cascade5": [], "cascade5_cvxpy": [], "nullspace": [], "weighted_qp": []}
+    times: dict[str, list[float]] = {"cascade5": [], "cascade5_no_shortcut": [], "cascade5_cvxpy": [], "nullspace": [],
+                                     "weighted_qp": []}
     ee_res: dict[str, list[float]] = {k: [] for k in times}
     recorded: list[tuple] = []
     holder: dict[str, object] = {}
@@ -73,6 +76,7 @@ def main() -> None:
     levels = [[ctrl.limits], [ctrl.collision], [pose], [ctrl.torso], [ctrl.elbow]]
     methods = {
         "cascade5": HierarchicalQP(N_DOF, levels).solve,
+        "cascade5_no_shortcut": HierarchicalQP(N_DOF, levels, shortcut=False).solve,
         "cascade5_cvxpy": HierarchicalQP(N_DOF, levels, use_cvxpy_solve=True).solve,
         "weighted_qp": WeightedQP(N_DOF, [ctrl.limits, ctrl.collision], [(pose, 1e4), (ctrl.torso, 1e2), (ctrl.elbow, 1.0)]).solve,
     }

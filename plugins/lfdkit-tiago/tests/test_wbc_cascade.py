@@ -41,7 +41,7 @@ def test_fast_path_matches_cvxpy_solve():
     qp = LevelQP(N, 6, 4, 16)
     v = dict(H=rng.normal(size=(6, N)), r=rng.normal(size=6), G=rng.normal(size=(4, N)), h=0.1 * rng.normal(size=4),
              Gp=rng.normal(size=(16, N)), hp=np.abs(rng.normal(size=16)), c=0.01 * rng.normal(size=N))
-    a, b = qp.solve(**v), qp.solve_cvxpy(**v)
+    a, b = qp.solve(shortcut=False, **v), qp.solve_cvxpy(**v)
     np.testing.assert_allclose(a.u, b.u, atol=1e-6)
     np.testing.assert_allclose(a.w, b.w, atol=1e-6)
 
@@ -106,3 +106,23 @@ def test_baselines_agree_with_the_cascade_when_tasks_are_compatible():
     for qd in (casc, ns, wq):  # 5 rows on 8 joints: every method meets both tasks
         np.testing.assert_allclose(a.J @ qd, a.xd, atol=1e-4)
         np.testing.assert_allclose(b.J @ qd, b.xd, atol=1e-4)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_shortcut_gives_the_same_cascade(seed):
+    rng = np.random.default_rng(seed)
+    levels = _levels(rng)
+    for q in (rng.uniform(-0.9, 0.9, N), np.full(N, 0.999)):  # inside, and at the limits
+        state = WbcState(q=q)
+        a = HierarchicalQP(N, levels, shortcut=True).solve(state).qdot
+        b = HierarchicalQP(N, levels, shortcut=False).solve(state).qdot
+        np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+def test_shortcut_is_taken_when_inequalities_are_inactive():
+    qp = LevelQP(N, 3, 0, 4)
+    rng = np.random.default_rng(0)
+    v = dict(H=rng.normal(size=(3, N)), r=rng.normal(size=3), Gp=np.zeros((4, N)), hp=np.ones(4), c=np.zeros(N))
+    a = qp.solve(**v)
+    b = qp.solve(shortcut=False, **v)
+    np.testing.assert_allclose(a.u, b.u, atol=1e-6)

@@ -79,12 +79,16 @@ class HierarchicalQP:
         eps: min-norm / damping weight of every level QP.
         use_cvxpy_solve: solve each level through cvxpy's ``Problem.solve``
             instead of the canonicalised fast path (reference; ~10x slower).
+        shortcut: skip Clarabel for a level whose unconstrained optimum already
+            satisfies all its inequalities (exact; see :meth:`LevelQP.solve`).
     """
 
-    def __init__(self, n: int, levels: Sequence[Sequence[Task]], eps: float = 1e-4, use_cvxpy_solve: bool = False) -> None:
+    def __init__(self, n: int, levels: Sequence[Sequence[Task]], eps: float = 1e-4, use_cvxpy_solve: bool = False,
+                 shortcut: bool = True) -> None:
         self.n = n
         self.levels = [list(lv) for lv in levels]
         self.use_cvxpy_solve = use_cvxpy_solve
+        self.shortcut = shortcut
         self.qps: list[LevelQP] = []
         m_prev = 0
         for lv in self.levels:
@@ -112,7 +116,7 @@ class HierarchicalQP:
                 vals["G"], vals["h"] = rows.ineq_A @ Z, rows.ineq_b - rows.ineq_A @ qd
             if qp.m_prev:
                 vals["Gp"], vals["hp"] = prev_A @ Z, prev_b - prev_A @ qd
-            sol = qp.solve_cvxpy(**vals) if self.use_cvxpy_solve else qp.solve(**vals)
+            sol = qp.solve_cvxpy(**vals) if self.use_cvxpy_solve else qp.solve(shortcut=self.shortcut, **vals)
             ok = sol.status.lower() in ("solved", "optimal", "almostsolved", "optimal_inaccurate")
             if ok and np.all(np.isfinite(sol.u)):
                 qd = qd + Z @ sol.u

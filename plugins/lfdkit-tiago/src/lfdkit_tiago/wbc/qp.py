@@ -53,6 +53,7 @@ class LevelQP:
 
     def __init__(self, n: int, m_eq: int, m_in: int, m_prev: int, eps: float = 1e-4) -> None:
         self.n, self.m_eq, self.m_in, self.m_prev = n, m_eq, m_in, m_prev
+        self.eps = eps
         u = cp.Variable(n, name="u")
         self._u = u
         self._w = cp.Variable(m_in, name="w") if m_in else None
@@ -151,8 +152,32 @@ class LevelQP:
         return np.concatenate(parts)
 
     # ------------------------------------------------------------------- solve
-    def solve(self, **values: np.ndarray) -> LevelSolution:
-        """Fast path. Keyword arrays: H (m_eq, n), r, G (m_in, n), h, Gp (m_prev, n), hp, c (n,)."""
+    def unconstrained(self, **values: np.ndarray) -> np.ndarray:
+        """Minimiser u (n,) of the objective with w = 0 and no constraints: (eps I + H^T H) u = H^T r - c."""
+        A = self.eps * np.eye(self.n)
+        b = -np.asarray(values.get("c", np.zeros(self.n)), float)
+        if self.m_eq:
+            H, r = np.asarray(values["H"], float), np.asarray(values["r"], float)
+            A = A + H.T @ H
+            b = b + H.T @ r
+        return np.linalg.solve(A, b)
+
+    def solve(self, shortcut: bool = True, **values: np.ndarray) -> LevelSolution:
+        """Fast path. Keyword arrays: H (m_eq, n), r, G (m_in, n), h, Gp (m_prev, n), hp, c (n,).
+
+        With ``shortcut`` the unconstrained minimiser (w = 0) is tried first: if it
+        satisfies every inequality it *is* the optimum of this convex QP (exact, the
+        first step of an active-set method) and Clarabel is not called.
+        """
+        if shortcut:
+            u = self.unconstrained(**values)
+            ok = True
+            if self.m_in:
+                ok = bool(np.all(np.asarray(values["G"]) @ u <= np.asarray(values["h"]) + 1e-10))
+            if ok and self.m_prev:
+                ok = bool(np.all(np.asarray(values["Gp"]) @ u <= np.asarray(values["hp"]) + 1e-10))
+            if ok:
+                return LevelSolution(u, np.zeros(self.m_in), "Solved")
         d = self._d0 + self._M @ self._theta(**values)
         i1, i2, i3 = self._split
         if self._solver is None:
