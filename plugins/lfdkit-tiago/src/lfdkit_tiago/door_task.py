@@ -61,6 +61,7 @@ class DoorRunConfig:
     kinematics: str = "pytorch_kinematics"  # or "pybullet": TCP pose/Jacobian source in the control tick
     max_hand_speed: float = 0.4  # m/s, slew limit of the reference (x, z): a jumping policy mean is smoothed
     max_hand_rate: float = 1.0  # rad/s, slew limit of the reference theta
+    leash: float = 0.05  # m, the set-point x0 is kept within this distance of the measured TCP
 
 
 @dataclass
@@ -308,6 +309,9 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
         wrench = ft.update(T_now[:3, 3])
         adm.step(dt, wrench)
         p0, R0, tw0 = adm.setpoint(p_d, R_d, tw_d)
+        gap = p0 - T_now[:3, 3]
+        if np.linalg.norm(gap) > cfg.leash:  # bounded pull: an unreachable reference cannot make the arm fight the door
+            p0 = T_now[:3, 3] + gap * (cfg.leash / np.linalg.norm(gap))
         ctrl.set_ee_target(p0, R0, tw0)
         qd, _res, timing = ctrl.tick()
         if on_tick is not None:
