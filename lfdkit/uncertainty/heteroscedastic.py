@@ -9,10 +9,13 @@ uncertainty. :meth:`HeteroscedasticGPPolicy.predict` returns both parts separate
 Fitting (Algorithm 4), per output, on the unique inputs ``x_i`` (``a_i`` replicates each):
 
 1. a standard (homoscedastic) GP gives the predictive ``mu, Sigma`` at the training inputs;
-2. the empirical log-variance (6.54), with the squared residual averaged over the replicates of
-   each input before the logarithm: ``v_i = 1/2 (mean_j (y_ij - mu_i)^2 + Sigma_ii)``;
-   ``z_i = log v_i - b(nu_i)`` removes the bias of a logarithm of a noisy variance estimate
-   (``bias_correction``; see :func:`log_variance_moments`), with ``nu_i = max(a_i - 1, 1)``;
+2. the empirical log-variance: (6.54) ``v_i = 1/2 ((y_i - mu_i)^2 + Sigma_ii)`` at an input with
+   one sample; at an input with ``a_i >= 2`` replicates the unbiased replicate variance
+   ``v_i = sum_j (y_ij - ybar_i)^2 / (a_i - 1)`` (what 6.54 averaged over the replicates gives at
+   its fixed point ``mu = ybar``, without feeding the mean back into the variance, which made
+   the iteration oscillate with SE-correlated noise); ``z_i = log v_i - b_i`` removes the bias of
+   the logarithm of a noisy variance (``bias_correction``: ``b = psi(nu/2) - log(nu/2)``,
+   ``nu = a_i - 1``, for replicates; :func:`log_variance_moments` for single samples);
 3. a GP on ``z`` (constant prior mean ``mean(z)``, kernel ``k_z`` fitted by maximum likelihood,
    known noise variances ``Var(log v_i)``) gives ``mu_z, Sigma_z``; ``sigma_r^2 = exp(mu_z +
    Sigma_z / 2)``, the log-normal mean (6.56);
@@ -47,6 +50,7 @@ units squared.
 from __future__ import annotations
 
 import copy
+import math
 import time
 from dataclasses import dataclass
 from collections.abc import Mapping
@@ -83,6 +87,11 @@ def log_variance_moments(nu: float) -> tuple[float, float]:
     m = float(dist.expect(g, epsabs=1e-10, limit=200))
     v = float(dist.expect(lambda x: (g(x) - m) ** 2, epsabs=1e-10, limit=200))
     return m, v
+
+
+def _sample_log_variance_moments(nu: float) -> tuple[float, float]:
+    """Mean and variance of ``log(chi^2_nu / nu)``: ``psi(nu/2) - log(nu/2)``, ``psi'(nu/2)``."""
+    return float(sp.digamma(nu / 2) - np.log(nu / 2)), float(sp.polygamma(1, nu / 2))
 
 
 def inverse_trigamma(y: np.ndarray) -> np.ndarray:
@@ -225,33 +234,55 @@ def _shared_grid(X: np.ndarray, groups: np.ndarray) -> np.ndarray | None:
 
 
 class _CorrelatedGP:
-    """Exact GP of one standardised output with a full task-noise matrix K_r (+ nugget)."""
+    """Exact GP of one standardised output with correlated task noise and a white noise.
 
-    def __init__(self, kernel: Any, nugget: float):
+    Observations ``y_k = f + r_k + e_k`` of ``K`` demonstrations; ``r_k ~ N(0, S)`` (the task
+    noise block, correlated within a demonstration), ``e_k ~ N(0, noise I)`` (white observation
+    noise, learnt: sensor noise and tremor, which a smooth ``S`` cannot explain), so the noise
+    block is ``B = S + noise I``. On a shared grid (``K > 1``, ``Ydev`` the deviations of each
+    demonstration from the mean ``y``) the exact log likelihood is
+    ``log N(ybar; 0, K_f + B / K) - n/2 log K + sum_k log N(y_k - ybar; 0, B)`` (the second term
+    written without its ``K - 1`` degeneracy); with ``K = 1`` it is the plain likelihood with
+    the given (full) ``S``.
+    """
+
+    def __init__(self, kernel: Any, noise: Parameter):
         self.kernel = kernel
-        self.nugget = nugget
+        self.noise = noise
 
-    def fit(self, X: np.ndarray, y: np.ndarray, Kr: np.ndarray, optimize: bool, restarts: int,
-            rng: np.random.Generator, maxiter: int) -> dict:
+    def fit(self, X: np.ndarray, y: np.ndarray, S: np.ndarray, optimize: bool, restarts: int,
+            rng: np.random.Generator, maxiter: int, K: int = 1, Ydev: np.ndarray | None = None) -> dict:
         Xt = torch.as_tensor(X, dtype=DTYPE)
         yt = torch.as_tensor(y, dtype=DTYPE)
-        R = torch.as_tensor(Kr, dtype=DTYPE) + self.nugget * torch.eye(X.shape[0], dtype=DTYPE)
-        N = X.shape[0]
+        St = torch.as_tensor(S, dtype=DTYPE)
+        n = X.shape[0]
+        eye = torch.eye(n, dtype=DTYPE)
+        Dt = None if Ydev is None or K < 2 else torch.as_tensor(Ydev, dtype=DTYPE)
 
         def objective() -> torch.Tensor:
-            L = safe_cholesky(self.kernel.K(Xt) + R, what="K + K_r")
+            B = St + self.noise.value * eye
+            L = safe_cholesky(self.kernel.K(Xt) + B / K, what="K + K_r")
             a = cho_solve(L, yt)
-            return -0.5 * (yt @ a + logdet_from_cholesky(L) + N * LOG_2PI) + self.kernel.log_prior()
+            out = -0.5 * (yt @ a + logdet_from_cholesky(L) + n * LOG_2PI + n * math.log(K))
+            if Dt is not None:
+                LB = safe_cholesky(B, what="K_r block")
+                V = tri_solve(LB, Dt.T)
+                out = out - 0.5 * ((V * V).sum() + (K - 1) * (logdet_from_cholesky(LB) + n * LOG_2PI))
+            out = out + self.kernel.log_prior()
+            if not self.noise.fixed:
+                out = out + self.noise.log_prior()
+            return out
 
         info: dict = {}
         if optimize:
-            info = maximize(objective, self.kernel.parameters(), restarts=restarts, seed=rng,
-                            maxiter=maxiter).to_dict()
+            params = self.kernel.parameters() + ([] if self.noise.fixed else [self.noise])
+            info = maximize(objective, params, restarts=restarts, seed=rng, maxiter=maxiter).to_dict()
         with torch.no_grad():
             self.X = Xt
-            self.L = safe_cholesky(self.kernel.K(Xt) + R, what="K + K_r")
+            self.L = safe_cholesky(self.kernel.K(Xt) + (St + self.noise.value * eye) / K, what="K + K_r")
             self.alpha = cho_solve(self.L, yt)
             info["lml"] = float(objective())
+        info["noise"] = float(self.noise.numpy())
         return info
 
     def predict(self, Xs: np.ndarray, full_cov: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -381,8 +412,19 @@ class HeteroscedasticGPPolicy:
             restarts = 0 if prev else self.model.z_restarts
             r2 = np.bincount(inv, (Y[:, j] - mu[inv, j]) ** 2, minlength=n) / counts
             if self.model.bias_correction:
-                v = 0.5 * (r2 + var[:, j])
-                moments = np.array([log_variance_moments(float(a)) for a in nu])
+                # (6.54) where an input has one sample; with a >= 2 replicates the unbiased
+                # replicate variance around the replicate mean (the fixed point of 6.54 when
+                # mu = ybar, without feeding the mean back into the variance, which makes the
+                # iteration unstable with correlated noise)
+                ybar = np.bincount(inv, Y[:, j], minlength=n) / counts
+                s2 = np.bincount(inv, (Y[:, j] - ybar[inv]) ** 2, minlength=n) / np.maximum(counts - 1, 1)
+                rep = counts >= 2
+                v = np.where(rep, s2, 0.5 * (r2 + var[:, j]))
+                if getattr(self, "_corr_gps", None):  # SE path: the white noise is modelled apart
+                    white = float(self._corr_gps[j].noise.numpy()) * self._y_std[j] ** 2
+                    v = np.maximum(v - white, 0.05 * v)
+                moments = np.array([_sample_log_variance_moments(float(a)) if r else log_variance_moments(1.0)
+                                    for a, r in zip(nu, rep)])
                 z = np.log(np.maximum(v, 1e-300)) - moments[:, 0]
                 gp = ExactGP(kz, noise=None, replication="off")
                 zbar = float(np.mean(z))
@@ -420,20 +462,23 @@ class HeteroscedasticGPPolicy:
             self._corr_gps = None
             return
         self._white = None
+        prev = getattr(self, "_corr_gps_prev", None)
         self._corr_gps = []
         for j in range(Y.shape[1]):
-            Xf, ys, Kr, nug = self._correlated_problem(X, Y, sr2, j)
-            if getattr(self, "_corr_gps_prev", None):
-                # the O(N^3) path: hyperparameters of f are fitted in the first iteration only
-                gp = _CorrelatedGP(self._corr_gps_prev[j].kernel, nug)
-                gp.fit(Xf, ys, Kr, False, 0, rng, self.base.maxiter)
+            Xf, ys, S, K, Ydev = self._correlated_problem(X, Y, sr2, j)
+            if prev:
+                # the O(N^3) path: hyperparameters of f (and the white noise) are fitted in the
+                # first iteration only
+                gp = _CorrelatedGP(prev[j].kernel, prev[j].noise)
+                gp.fit(Xf, ys, S, False, 0, rng, self.base.maxiter, K, Ydev)
             else:
                 # first iteration: start from the homoscedastic fit and from the given kernel
                 # (the likelihood is multimodal: a vanishing lengthscale can be a local optimum)
                 best = None
                 for start in (self._hom.gps[j].kernel, self.base.kernel):
-                    cand = _CorrelatedGP(start.copy(), nug)
-                    info = cand.fit(Xf, ys, Kr, self.base.optimize, self.base.restarts, rng, self.base.maxiter)
+                    cand = _CorrelatedGP(start.copy(), self._white_noise_parameter())
+                    info = cand.fit(Xf, ys, S, self.base.optimize, self.base.restarts, rng,
+                                    self.base.maxiter, K, Ydev)
                     if best is None or info["lml"] > best[0]:
                         best = (info["lml"], cand)
                     if not self.base.optimize:
@@ -442,7 +487,11 @@ class HeteroscedasticGPPolicy:
             self._corr_gps.append(gp)
         self._corr_gps_prev = self._corr_gps
 
-    def _restore_mean(self, X, Y, sr2, kernels: list) -> None:
+    def _white_noise_parameter(self) -> Parameter:
+        b = self.base
+        return Parameter(b.noise, bounds=b.noise_bounds, fixed=b.noise_fixed)
+
+    def _restore_mean(self, X, Y, sr2, kernels: list, noises: list | None = None) -> None:
         if self.model.correlation.is_white:
             b = self.base
             pol = GPPolicy(kernel=kernels[0].copy(), noise=self.model.nugget, optimize=False,
@@ -456,32 +505,32 @@ class HeteroscedasticGPPolicy:
             return
         self._corr_gps = []
         for j, k in enumerate(kernels):
-            Xf, ys, Kr, nug = self._correlated_problem(X, Y, sr2, j)
-            gp = _CorrelatedGP(k, nug)
-            gp.fit(Xf, ys, Kr, False, 0, np.random.default_rng(0), 1)
+            Xf, ys, S, K, Ydev = self._correlated_problem(X, Y, sr2, j)
+            gp = _CorrelatedGP(k, noises[j])
+            gp.fit(Xf, ys, S, False, 0, np.random.default_rng(0), 1, K, Ydev)
             self._corr_gps.append(gp)
 
     def _correlated_problem(self, X, Y, sr2, j):
-        """(inputs, targets, noise matrix, nugget) of the SE-correlated GP of output ``j``.
+        """(inputs, targets, task-noise block S, K, deviations) of the SE-correlated GP of output j.
 
-        When every demonstration has the same input grid (e.g. after alignment), the noise is
-        the same per-demonstration block ``B = K_r,grid + nugget I`` for each of the K
-        demonstrations, and the GP on all N samples is exactly (up to a constant in the
-        likelihood) the GP on the grid with target the mean over demonstrations and noise
-        covariance ``B / K``: ``O(n^3)`` instead of ``O(N^3)``.
+        When every demonstration has the same input grid (e.g. after alignment), the noise of each
+        of the K demonstrations is the same block ``S = K_r,grid`` (+ white noise), and the GP on
+        all N samples is computed exactly on the grid (``O(n^3)`` instead of ``O(N^3)``): target
+        the mean over demonstrations, plus the within-demonstration scatter in the likelihood.
+        Otherwise the full N x N matrix, correlated within each demonstration.
         """
         corr = self.model.correlation
         ys = (Y[:, j] - self._y_mean[j]) / self._y_std[j]
         s = np.sqrt(sr2[:, j]) / self._y_std[j]
-        nug = self.model.nugget
         grid = _shared_grid(X, self._groups)
         if grid is not None:
             Xg = X[grid[0]]
             sg = s[grid[0]]
-            B = sg[:, None] * sg[None, :] * corr(Xg) + nug * np.eye(Xg.shape[0])
-            return Xg, ys[grid].mean(axis=0), B / grid.shape[0], 0.0
+            Yk = ys[grid]
+            ybar = Yk.mean(axis=0)
+            return Xg, ybar, sg[:, None] * sg[None, :] * corr(Xg), grid.shape[0], Yk - ybar
         same = self._groups[:, None] == self._groups[None, :]
-        return X, ys, s[:, None] * s[None, :] * corr(X) * same, nug
+        return X, ys, s[:, None] * s[None, :] * corr(X) * same, 1, None
 
     # ------------------------------------------------------------------ predict
     def log_task_variance(self, Xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -520,11 +569,12 @@ class HeteroscedasticGPPolicy:
             mu, v, c = gp.predict(Xs, full_cov)
             mean[:, j] = mu * self._y_std[j] + self._y_mean[j]
             lvar[:, j] = v * s2
-            nvar[:, j] = sr2[:, j] + self.model.nugget * s2
+            white = float(gp.noise.numpy()) * s2
+            nvar[:, j] = sr2[:, j] + white
             if full_cov:
                 sd = np.sqrt(sr2[:, j])
                 lcov[j] = c * s2
-                cov[j] = lcov[j] + sd[:, None] * sd[None, :] * C + self.model.nugget * s2 * np.eye(ns)
+                cov[j] = lcov[j] + sd[:, None] * sd[None, :] * C + white * np.eye(ns)
         return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov)
 
     def predict(self, Xs: np.ndarray, full_cov: bool = False) -> HeteroscedasticPrediction:
@@ -613,6 +663,8 @@ class HeteroscedasticGPPolicy:
                 arrays[f"z_raw_noise_{j}"] = zgp.noise.get_raw()
             fk = self._white.gps[j].kernel if self._white is not None else self._corr_gps[j].kernel
             arrays[f"f_raw_kernel_{j}"] = _raw(fk)
+            if self._corr_gps is not None:
+                arrays[f"f_raw_noise_{j}"] = self._corr_gps[j].noise.get_raw()
             outputs.append({"kernel": fk.to_spec(), "z_kernel": zgp.kernel.to_spec(), "z_mean": self._zbar[j]})
         meta = {"policy": self.to_spec(), "outputs": outputs,
                 "shapes": {"N": int(self._X.shape[0]), "input_dim": self.input_dim, "output_dim": m},
@@ -650,6 +702,14 @@ class HeteroscedasticGPPolicy:
             kernels.append(k)
         sr2 = np.asarray(arrays["sr2_train"], dtype=np.float64)
         self._white, self._corr_gps = None, None
-        self._fit_mean(X, Y, sr2, np.random.default_rng(0), kernels=kernels)
+        noises = None
+        if not self.model.correlation.is_white:
+            noises = []
+            for j in range(len(kernels)):
+                p = self._white_noise_parameter()
+                p.set_raw(np.asarray(arrays[f"f_raw_noise_{j}"]))
+                noises.append(p)
+        self._sr2_train = sr2
+        self._restore_mean(X, Y, sr2, kernels, noises)
         self.fit_info = dict(meta.get("fit_info", {}))
         self._fitted = True

@@ -111,7 +111,7 @@ def test_se_correlated_noise_matches_the_closed_form(ragged):
     k = lambda a, b: gp.kernel(a, b) * s_y ** 2  # noqa: E731
     c = SECorrelation(0.3)
     sd = pol.noise_sd(X)[:, 0]
-    nug = pol.model.nugget * s_y ** 2
+    nug = float(gp.noise.numpy()) * s_y ** 2  # the learnt white noise
     Kr = sd[:, None] * sd[None, :] * c(X, X) * (groups[:, None] == groups[None, :]) + nug * np.eye(len(X))
     A = k(X, X) + Kr
     mu = m_y + k(xs, X) @ np.linalg.solve(A, Y[:, 0] - m_y)
