@@ -64,7 +64,9 @@ class HeteroscedasticSpec(ComponentSpec):
         predictive: ``student_t`` (accounts for sigma_r being estimated from few demonstrations)
             or ``gaussian`` (6.41).
         dof: fix the Student-t degrees of freedom (default: from the log-variance uncertainty).
-        nugget: fixed homoscedastic noise variance added to the task uncertainty (standardised units).
+        nugget: fixed white noise variance added to the task uncertainty with the white correlation
+            (standardised units); with the SE correlation a white noise is learnt instead,
+            starting from and bounded like the policy's ``noise``.
     """
 
     kind: ClassVar[str] = "uncertainty"
@@ -77,7 +79,7 @@ class HeteroscedasticSpec(ComponentSpec):
     bias_correction: bool = Field(True, description="replicate-averaged, bias-corrected log-variance")
     predictive: Literal["student_t", "gaussian"] = Field("student_t", description="predictive distribution")
     dof: PositiveFloat | None = Field(None, description="fixed Student-t degrees of freedom")
-    nugget: PositiveFloat = Field(1e-6, description="fixed extra noise variance (standardised units)")
+    nugget: PositiveFloat = Field(1e-6, description="fixed white noise variance, white correlation (standardised units)")
     z_restarts: NonNegativeInt = Field(1, description="optimiser restarts of the log-variance GP")
 
     def build(self) -> Any:

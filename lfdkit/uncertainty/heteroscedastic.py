@@ -9,13 +9,14 @@ uncertainty. :meth:`HeteroscedasticGPPolicy.predict` returns both parts separate
 Fitting (Algorithm 4), per output, on the unique inputs ``x_i`` (``a_i`` replicates each):
 
 1. a standard (homoscedastic) GP gives the predictive ``mu, Sigma`` at the training inputs;
-2. the empirical log-variance: (6.54) ``v_i = 1/2 ((y_i - mu_i)^2 + Sigma_ii)`` at an input with
-   one sample; at an input with ``a_i >= 2`` replicates the unbiased replicate variance
-   ``v_i = sum_j (y_ij - ybar_i)^2 / (a_i - 1)`` (what 6.54 averaged over the replicates gives at
-   its fixed point ``mu = ybar``, without feeding the mean back into the variance, which made
-   the iteration oscillate with SE-correlated noise); ``z_i = log v_i - b_i`` removes the bias of
-   the logarithm of a noisy variance (``bias_correction``: ``b = psi(nu/2) - log(nu/2)``,
-   ``nu = a_i - 1``, for replicates; :func:`log_variance_moments` for single samples);
+2. the empirical log-variance (6.54), with the squared residual averaged over the replicates of
+   each input before the logarithm: ``v_i = 1/2 (mean_j (y_ij - mu_i)^2 + Sigma_ii)``; with the
+   SE correlation, at inputs with ``a_i >= 2`` replicates, the unbiased replicate variance
+   ``sum_j (y_ij - ybar_i)^2 / (a_i - 1)`` instead (the fixed point of the former at
+   ``mu = ybar``, without the feedback of the smoothed mean into the variance that made the
+   iteration oscillate), minus the learnt white noise; ``z_i = log v_i - b_i`` removes the bias
+   of the logarithm of a noisy variance estimate (``bias_correction``; see
+   :func:`log_variance_moments`, ``nu_i = max(a_i - 1, 1)``);
 3. a GP on ``z`` (constant prior mean ``mean(z)``, kernel ``k_z`` fitted by maximum likelihood,
    known noise variances ``Var(log v_i)``) gives ``mu_z, Sigma_z``; ``sigma_r^2 = exp(mu_z +
    Sigma_z / 2)``, the log-normal mean (6.56);
@@ -159,7 +160,9 @@ class MostLikelyHeteroscedastic:
             ``False``: the textbook estimate.
         predictive: ``"student_t"`` or ``"gaussian"``.
         dof: fixed Student-t degrees of freedom (``None``: from the log-variance uncertainty).
-        nugget: fixed homoscedastic noise variance added to ``k_r`` (standardised units).
+        nugget: fixed white noise variance added to ``k_r`` with the white correlation
+            (standardised units); with the SE correlation a white noise is learnt instead
+            (initial value and bounds from the base policy's ``noise``).
         z_restarts: optimiser restarts of the log-variance GP.
     """
 
@@ -411,20 +414,27 @@ class HeteroscedasticGPPolicy:
             kz = prev[j].kernel.copy() if prev else self.model.z_kernel()
             restarts = 0 if prev else self.model.z_restarts
             r2 = np.bincount(inv, (Y[:, j] - mu[inv, j]) ** 2, minlength=n) / counts
-            if self.model.bias_correction:
-                # (6.54) where an input has one sample; with a >= 2 replicates the unbiased
-                # replicate variance around the replicate mean (the fixed point of 6.54 when
-                # mu = ybar, without feeding the mean back into the variance, which makes the
-                # iteration unstable with correlated noise)
+            if self.model.bias_correction and self.model.correlation.is_white:
+                # (6.54) with the squared residuals averaged over the replicates of each input
+                v = 0.5 * (r2 + var[:, j])
+                moments = np.array([log_variance_moments(float(a)) for a in nu])
+            elif self.model.bias_correction:
+                # SE path: (6.54) where an input has one sample; with a >= 2 replicates the
+                # unbiased replicate variance around the replicate mean (the fixed point of 6.54
+                # when mu = ybar, without feeding the smoothed mean back into the variance, which
+                # makes the iteration oscillate with correlated noise); the learnt white noise is
+                # modelled apart and removed
                 ybar = np.bincount(inv, Y[:, j], minlength=n) / counts
                 s2 = np.bincount(inv, (Y[:, j] - ybar[inv]) ** 2, minlength=n) / np.maximum(counts - 1, 1)
                 rep = counts >= 2
                 v = np.where(rep, s2, 0.5 * (r2 + var[:, j]))
-                if getattr(self, "_corr_gps", None):  # SE path: the white noise is modelled apart
+                if getattr(self, "_corr_gps", None):
                     white = float(self._corr_gps[j].noise.numpy()) * self._y_std[j] ** 2
                     v = np.maximum(v - white, 0.05 * v)
                 moments = np.array([_sample_log_variance_moments(float(a)) if r else log_variance_moments(1.0)
                                     for a, r in zip(nu, rep)])
+            if self.model.bias_correction:
+                v = np.maximum(v, 1e-10 * self._y_std[j] ** 2)  # a phase where all replicates coincide
                 z = np.log(np.maximum(v, 1e-300)) - moments[:, 0]
                 gp = ExactGP(kz, noise=None, replication="off")
                 zbar = float(np.mean(z))
