@@ -65,9 +65,14 @@ def test_door_online_adaptation_reaches_the_target():
     train, test = Dataset(aligned[:-1]), aligned[-1]
     X, Y = train.design(["phase"], outs)
     pol = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se", "lengthscale": 0.2}, "restarts": 0,
-                                  "uncertainty": {"type": "heteroscedastic", "max_iter": 3,
+                                  "uncertainty": {"type": "heteroscedastic", "max_iter": 5,
                                                   "correlation": {"type": "se", "lengthscale": 0.3}}})
     pol.fit(X, Y, groups=train.groups())
+    # the mean is a smooth function (the white noise is learnt apart), the loop converges
+    assert pol.fit_info["converged"]
+    assert all(float(gp.kernel.lengthscale.numpy()) > 0.02 for gp in pol._corr_gps)
+    mean0 = pol.predict(np.array([[0.0]])).mean[0]
+    np.testing.assert_allclose(mean0, 0.0, atol=0.02)  # every demonstration starts at the grasp
     truth = np.column_stack([test[c] for c in outs])
     r = online_adaptation_mspe(pol, test.phase, truth, step=2)
     assert r["ratio"] >= 10.0
