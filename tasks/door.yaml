@@ -32,3 +32,7 @@ evaluate:
   protocol: online_adaptation
   holdout: {radius: [0.55]}
   options: {step: 5, via_variance: 1.0e-6}
+execute:
+  type: pybullet_tiago            # lfdkit-tiago plugin: TIAGo in PyBullet, admittance + whole-body QP
+  door_radii: [0.55, 0.75]        # doors not among the learnt radii (0.55 is the held-out one)
+  hinge_damping: 3.0
