@@ -74,8 +74,9 @@ class RunContext:
         train = self.training_set(data)
         X, Y = self.design(train)
         policy = self.new_policy(spec)
+        extra = {"groups": train.groups()} if "groups" in inspect.signature(policy.fit).parameters else {}
         if self.task.derivatives is None:
-            policy.fit(X, Y)
+            policy.fit(X, Y, **extra)
         else:
             dX, dY, dim = self.derivative_data(train)
             if "dY" not in inspect.signature(policy.fit).parameters:
@@ -83,7 +84,7 @@ class RunContext:
                     f"policy '{(spec or self.task.policy).type}' does not take derivative observations; "
                     "use a policy that does (e.g. gp_derivative) or remove 'derivatives'"
                 )
-            policy.fit(X, Y, dY=dY, dX=dX, derivative_dim=dim)
+            policy.fit(X, Y, dY=dY, dX=dX, derivative_dim=dim, **extra)
         policy.input_schema = self.schema
         return policy
 
