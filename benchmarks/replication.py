@@ -32,6 +32,19 @@ libraries run single-threaded (``--threads``) so that the machine's other load d
 ratios less. The last line printed is one JSON object with every figure.
 
 Run: ``python benchmarks/replication.py [--cases a,b,c] [--out FILE.json]``.
+
+Measured (one run of the defaults, 2026-12-14, 1 thread on a shared 2-core Xeon; seconds):
+
+=========  =====  ====  ======================  ==========  =============  ==============  =====
+data       N      n     LML+grad rep / full     speed-up    fit lfdkit     fit sklearn     NLPD
+=========  =====  ====  ======================  ==========  =============  ==============  =====
+eq6113     1969   40    0.0009 / 0.616          705x        0.04           26.8            1.0567 both
+letters    2500   500   0.0171 / 2.357          138x        0.90           142.6           2.5893 both
+lasa7000   7000   1000  0.132 / 27.5            208x        3.16           831.5 (263x)    2.4219 both
+=========  =====  ====  ======================  ==========  =============  ==============  =====
+
+Replicated vs full relative difference of LML and gradient <= 1.3e-13. GPyTorch (defaults,
+50 Adam steps): fit 20.3 / 57.9 / 191.3 s, NLPD 1.0600 / 2.6165 / 2.4220.
 """
 
 from __future__ import annotations
