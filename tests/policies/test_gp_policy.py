@@ -106,3 +106,24 @@ def test_one_dimensional_targets_and_spec_roundtrip():
     assert pol.predict(Xs).mean.shape == (30, 1)
     again = lfdkit.build("policy", pol.to_spec())
     assert again.to_spec() == pol.to_spec()
+
+
+def test_not_positive_definite_is_a_typed_error_with_a_message():
+    import torch
+
+    from lfdkit.errors import NotPositiveDefiniteError
+    from lfdkit.gp.kernels.base import Kernel
+
+    class Indefinite(Kernel):
+        type_name = "indefinite"
+
+        def forward(self, X1, X2):
+            return -torch.ones(X1.shape[0], X2.shape[0], dtype=torch.float64)
+
+    with pytest.raises(NotPositiveDefiniteError, match="not positive definite"):
+        GPPolicy(Indefinite(), noise=1e-3, optimize=False).fit(X, Y)
+
+
+def test_fixed_noise_stays_and_fit_info_reports_it():
+    pol = GPPolicy(SE(1.0), noise=0.2, noise_fixed=True, restarts=0).fit(X, Y[:, 0])
+    assert pol.fit_info["outputs"][0]["noise"] == pytest.approx(0.2, rel=1e-14)
