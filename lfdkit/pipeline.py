@@ -124,6 +124,11 @@ def run_task(task: TaskSpec, out: str | Path | None = None, seed: int | None = N
     out_dir = Path(out) if out is not None else Path("runs") / task.name
     if out_dir.exists() and not out_dir.is_dir():
         raise LfdkitError(f"--out {out_dir}: exists and is not a folder")
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / "report.json").exists():
+        raise LfdkitError(
+            f"--out {out_dir}: the folder holds files that are not an lfdkit run; "
+            "choose a new or empty folder (a previous run's folder is reused)"
+        )
     seed = task.seed if seed is None else seed
     ctx = RunContext(task=task, out_dir=out_dir, rng=np.random.default_rng(seed),
                      progress=StageProgress(progress), seed=seed)

@@ -112,3 +112,18 @@ def test_handwriting_task_end_to_end(tmp_path: Path) -> None:
     policy = lfdkit.load_policy(out / "policy")
     p = policy.predict(np.linspace(0, 1, 5)[:, None])
     assert p.mean.shape == (5, 2) and np.all(p.var > 0)
+
+
+def test_out_folder_with_user_files_is_refused(task_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    res = lfdkit_cli("run", str(task_file), "--out", str(out))
+    assert_user_error(res, "not an lfdkit run")
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+def test_previous_run_folder_is_reused(task_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet").returncode == 0
+    assert lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet").returncode == 0
