@@ -25,12 +25,24 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from lfdkit.gp.kernels.base import Kernel, as_tensor
+from lfdkit.errors import NotPositiveDefiniteError
+from lfdkit.gp.kernels.base import Kernel, as_tensor, pd_hints
 from lfdkit.gp.linalg import cho_solve, logdet_from_cholesky, safe_cholesky, tri_solve
 from lfdkit.gp.params import DTYPE, Parameter
 from lfdkit.gp.replication import Reduced, Replicates, find_replicates, identity_reduced, reduce
 
 LOG_2PI = math.log(2.0 * math.pi)
+
+
+def _factor(K: torch.Tensor, what: str, kernel: Kernel) -> torch.Tensor:
+    """:func:`safe_cholesky` of ``K``; a failure names what the kernel says about its PD range."""
+    try:
+        return safe_cholesky(K, what=what)
+    except NotPositiveDefiniteError as exc:
+        hints = pd_hints(kernel)
+        if not hints:
+            raise
+        raise NotPositiveDefiniteError(f"{exc} The kernel says: {' '.join(hints)}") from None
 
 
 def _reduce(
@@ -75,13 +87,13 @@ def log_marginal_likelihood(
     Xu, red = _reduce(X, y, noise, replicates)
     Ky = kernel.K(Xu) + torch.diag(red.noise)
     if grad == "autograd" or not torch.is_grad_enabled():
-        L = safe_cholesky(Ky, what=what)
+        L = _factor(Ky, what, kernel)
         alpha = cho_solve(L, red.y)
         return -0.5 * (red.scatter + red.y @ alpha + logdet_from_cholesky(L) + red.const + N * LOG_2PI)
     if grad != "trace":
         raise ValueError(f"grad must be 'trace' or 'autograd', got {grad!r}")
     with torch.no_grad():
-        L = safe_cholesky(Ky.detach(), what=what)
+        L = _factor(Ky.detach(), what, kernel)
         yb = red.y.detach()
         alpha = cho_solve(L, yb)
         value = -0.5 * (red.scatter.detach() + yb @ alpha + logdet_from_cholesky(L) + red.const.detach() + N * LOG_2PI)
@@ -144,7 +156,7 @@ def posterior(
         X = as_tensor(X)
         y = torch.as_tensor(y, dtype=DTYPE).reshape(-1)
         Xu, red = _reduce(X, y, noise.detach(), replicates)
-        L = safe_cholesky(kernel.K(Xu) + torch.diag(red.noise), what=what)
+        L = _factor(kernel.K(Xu) + torch.diag(red.noise), what, kernel)
         return Posterior(kernel=kernel, Xu=Xu, L=L, alpha=cho_solve(L, red.y))
 
 

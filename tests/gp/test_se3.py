@@ -163,3 +163,20 @@ def test_spec_build_and_round_trip():
         lfdkit.build("kernel", {"type": "se3", "rho": [0.5, 0.6]})
     with pytest.raises(ValueError, match="6 columns"):
         k(np.zeros((3, 4)))
+
+
+def test_failing_cholesky_names_the_pd_range() -> None:
+    """A GP on an SE(3) kernel outside its PD lengthscale range fails with the kernel's hint."""
+    import warnings
+
+    import lfdkit
+    from lfdkit.errors import NotPositiveDefiniteError
+
+    k = lfdkit.build("kernel", {"type": "se3", "lengthscale": 2.0, "bounds": {"lengthscale": [1e-3, 10]}})
+    rng = np.random.default_rng(0)
+    X = k.example_inputs(300, rng)
+    gp = lfdkit.build("policy", {"type": "gp", "kernel": k.to_spec(), "noise": 1e-9, "optimize": False,
+                                 "normalize_y": False})
+    with warnings.catch_warnings(), pytest.raises(NotPositiveDefiniteError, match="positive definite only for rotation lengthscales"):
+        warnings.simplefilter("ignore")
+        gp.fit(X, rng.standard_normal((300, 1)))

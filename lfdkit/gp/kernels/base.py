@@ -269,3 +269,21 @@ def set_unconstrained(params: Sequence[Parameter], theta: np.ndarray) -> None:
     for p in params:
         p.set_raw(theta[i:i + p.size])
         i += p.size
+
+
+def pd_hints(kernel: Kernel) -> list[str]:
+    """The ``pd_hint`` texts of ``kernel`` and its sub-kernels, for error messages.
+
+    A kernel that is positive definite only for some hyperparameters (e.g. a stationary kernel
+    on the SO(3) geodesic distance) exposes ``pd_hint``: a sentence saying where it is, or an
+    empty string while it is inside that range. The GP adds them to a failing Cholesky's message.
+    """
+    out = []
+    if getattr(type(kernel), "pd_hint", None) is not None:
+        hint = kernel.pd_hint  # type: ignore[attr-defined]
+        if hint:
+            out.append(str(hint))
+    for child in kernel.children():
+        out += pd_hints(child)
+    return out
+

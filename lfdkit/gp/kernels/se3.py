@@ -52,7 +52,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
-from lfdkit.gp.kernels.base import Kernel
+from lfdkit.gp.kernels.base import pd_hints, Kernel
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
 
 FORMS = ("se", "matern")
@@ -309,19 +309,6 @@ class SE3Dot(Kernel):
         spec = super().to_spec()
         spec.setdefault("bias", 0.0)
         return spec
-
-
-def pd_hints(kernel: Kernel) -> list[str]:
-    """The ``pd_hint`` of ``kernel`` and of every sub-kernel that has one (for error messages)."""
-    out = []
-    hint = getattr(type(kernel), "pd_hint", None)
-    if hint is not None:
-        h = kernel.pd_hint  # type: ignore[attr-defined]
-        if h:
-            out.append(h)
-    for c in kernel.children():
-        out += pd_hints(c)
-    return out
 
 
 __all__ = ["NotPositiveDefiniteWarning", "PD_LENGTHSCALE_LIMIT", "SE3Dot", "SE3Stationary", "pd_hints",
