@@ -36,3 +36,5 @@ execute:
   type: pybullet_tiago            # lfdkit-tiago plugin: TIAGo in PyBullet, admittance + whole-body QP
   door_radii: [0.55, 0.75]        # doors not among the learnt radii (0.55 is the held-out one)
   hinge_damping: 3.0
+  via_points: true                # adapt online: observed hand poses (forward kinematics) -> via-points
+  via_variance: 1.0e-3            # their variance: the hand is compliant, so it deviates by cm from the set-point

@@ -8,6 +8,7 @@ to ``FILE:LINE:COL``.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,17 @@ from typing import Any
 import yaml
 
 from lfdkit.errors import SpecError
+
+
+class _Loader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that also reads ``1e-3`` as a number (YAML 1.2), not as a string."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
 
 
 @dataclass
@@ -118,7 +130,7 @@ def load_yaml(path: str | Path) -> YamlSource:
 
 def parse_yaml(text: str, path: str = "<string>") -> YamlSource:
     """Parse YAML ``text``; ``path`` is only used in messages."""
-    loader = yaml.SafeLoader(text)
+    loader = _Loader(text)
     try:
         root = loader.get_single_node()
         problems = _check_duplicate_keys(path, root) if root is not None else []

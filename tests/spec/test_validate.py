@@ -127,3 +127,9 @@ def test_kernel_columns_by_input_name(tmp_path: Path) -> None:
     assert load_task_file(path).policy.kernel.active_dims == [0]
     (msg,) = problems_of(tmp_path, text.replace("[phase]", "[phse]"))
     assert ":13:19: policy.kernel.active_dims[0]: 'phse' is neither a column number nor the name of a task input" in msg
+
+
+def test_exponent_without_dot_is_a_number(tmp_path: Path) -> None:
+    path = tmp_path / "exp.yaml"
+    path.write_text(VALID_TASK.replace("noise: 0.01", "noise: 1e-3"))
+    assert load_task_file(path).policy.noise == 1e-3
