@@ -84,3 +84,34 @@ report: {plots: false}
     up = policy.predict({"phase": s, "letter": "C"}).mean[0, 0]
     down = policy.predict({"phase": s, "letter": "G"}).mean[0, 0]
     assert up == pytest.approx(np.sin(1.5), abs=0.05) and down == pytest.approx(-np.sin(1.5), abs=0.05)
+
+
+def test_se3_input_from_a_task_file(tmp_path: Path) -> None:
+    """An SE(3) pose input (6 channels <name>_rx.._z) with the se3 kernel, end to end."""
+    from lfdkit.lie import random_rotations
+
+    rng = np.random.default_rng(0)
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    for k in range(3):
+        rv = random_rotations(20, rng) * 0.3  # axis-angle, small rotations
+        tr = rng.uniform(-0.2, 0.2, (20, 3))
+        y = np.cos(np.linalg.norm(rv, axis=1)) + tr[:, 0]
+        chans = {f"pose{suffix}": col for suffix, col in zip(("_rx", "_ry", "_rz", "_x", "_y", "_z"),
+                                                              np.column_stack([rv, tr]).T)}
+        write_npz(Demonstration(name=f"d{k}", t=np.arange(20.0), channels={**chans, "y": y}), folder / f"d{k}.npz")
+    (tmp_path / "task.yaml").write_text("""\
+name: poses
+demonstrations: {type: files, paths: ["demos/*.npz"]}
+inputs: [{name: pose, type: se3}]
+outputs: [y]
+policy: {type: gp, kernel: {type: se3, lengthscale: 0.2, active_dims: [pose]}, restarts: 0}
+evaluate: {protocol: leave_one_out, metrics: [r2]}
+report: {plots: false}
+""")
+    task = lfdkit.load_task(tmp_path / "task.yaml")
+    assert task.policy.kernel.active_dims == [0, 1, 2, 3, 4, 5]
+    report = lfdkit.run(task, out=tmp_path / "out")
+    assert report["metrics"]["r2"] > 0.5
+    policy = lfdkit.load_policy(tmp_path / "out" / "policy")
+    assert policy.predict({"pose": np.zeros(6)}).mean.shape == (1, 1)
