@@ -11,14 +11,10 @@ from typing import Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lfdkit import hookimpl
+from lfdkit.builtins.policies import MaxIter, NormalizeY, Optimize, Replication, Restarts, Seed, gp_settings
+from lfdkit.builtins.policies import check_bounds as _check_bounds
 from lfdkit.spec.base import Component, ComponentSpec
-from lfdkit.spec.types import FiniteFloat, NonNegativeInt, PositiveFloat, PositiveInt
-
-
-def _check_bounds(name: str, bounds: tuple[float, float]) -> None:
-    lo, hi = bounds
-    if not lo < hi:
-        raise ValueError(f"{name}: lower {lo} must be below upper {hi}")
+from lfdkit.spec.types import FiniteFloat, NonNegativeInt, PositiveFloat
 
 
 class CoregionalizationSpec(BaseModel):
@@ -56,10 +52,10 @@ class LMCPolicySpec(ComponentSpec):
     coregionalization: list[CoregionalizationSpec] | None = Field(
         None, description="starting values {L, kappa} per latent kernel; null: from the empirical output covariance"
     )
-    optimize: bool = Field(True, description="fit hyperparameters by maximising the log marginal likelihood")
-    restarts: NonNegativeInt = Field(2, description="extra random restarts of the optimiser")
-    normalize_y: bool = Field(True, description="standardise each output before fitting")
-    replication: Literal["auto", "off"] = Field("auto", description="exploit replicated inputs (thesis 6.5)")
+    optimize: Optimize = True
+    restarts: Restarts = 2
+    normalize_y: NormalizeY = True
+    replication: Replication = "auto"
     noise_fixed: bool = Field(False, description="keep the noise variances at their given values")
     noise_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
         (1e-5, 1e5), description="[lower, upper] bounds of the noise variances while optimising"
@@ -67,7 +63,7 @@ class LMCPolicySpec(ComponentSpec):
     kappa_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
         (1e-6, 1e5), description="[lower, upper] bounds of the entries of kappa_q"
     )
-    maxiter: PositiveInt = Field(200, description="L-BFGS-B iterations per start")
+    maxiter: MaxIter = 200
     seed: NonNegativeInt = Field(0, description="seed of the random restarts and of the starting L_q")
 
     @model_validator(mode="after")
@@ -97,15 +93,8 @@ class LMCPolicySpec(ComponentSpec):
             rank=self.rank,
             noise=self.noise,
             coregionalization=coreg,
-            optimize=self.optimize,
-            restarts=self.restarts,
-            normalize_y=self.normalize_y,
-            replication=self.replication,
-            noise_fixed=self.noise_fixed,
-            noise_bounds=self.noise_bounds,
             kappa_bounds=self.kappa_bounds,
-            maxiter=self.maxiter,
-            seed=self.seed,
+            **gp_settings(self),
         )
 
 
@@ -127,10 +116,10 @@ class DerivativeGPPolicySpec(ComponentSpec):
     derivative_noise: PositiveFloat = Field(
         0.01, description="derivative noise variance ((normalised) output units per input unit, squared)"
     )
-    optimize: bool = Field(True, description="fit hyperparameters by maximising the log marginal likelihood")
-    restarts: NonNegativeInt = Field(3, description="extra random restarts of the optimiser")
+    optimize: Optimize = True
+    restarts: Restarts = 3
     normalize_y: bool = Field(True, description="standardise each output (values; derivatives scaled alike)")
-    replication: Literal["auto", "off"] = Field("auto", description="exploit replicated inputs (thesis 6.5)")
+    replication: Replication = "auto"
     noise_fixed: bool = Field(False, description="keep the value noise variance at its given value")
     noise_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
         (1e-5, 1e5), description="[lower, upper] bounds of the value noise variance"
@@ -143,8 +132,8 @@ class DerivativeGPPolicySpec(ComponentSpec):
         True, description="also start each output from a fit on its values alone (derivative noise at the residual of the "
         "derivative data about it) and keep the better fit"
     )
-    maxiter: PositiveInt = Field(200, description="L-BFGS-B iterations per start")
-    seed: NonNegativeInt = Field(0, description="seed of the random restarts")
+    maxiter: MaxIter = 200
+    seed: Seed = 0
 
     @model_validator(mode="after")
     def _check(self) -> "DerivativeGPPolicySpec":
@@ -160,17 +149,10 @@ class DerivativeGPPolicySpec(ComponentSpec):
             noise=self.noise,
             derivative_noise=self.derivative_noise,
             derivative_dim=self.derivative_dim,
-            optimize=self.optimize,
-            restarts=self.restarts,
-            normalize_y=self.normalize_y,
-            replication=self.replication,
-            noise_fixed=self.noise_fixed,
-            noise_bounds=self.noise_bounds,
             derivative_noise_fixed=self.derivative_noise_fixed,
             derivative_noise_bounds=self.derivative_noise_bounds,
             warm_start=self.warm_start,
-            maxiter=self.maxiter,
-            seed=self.seed,
+            **gp_settings(self),
         )
 
 

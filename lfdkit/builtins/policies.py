@@ -2,13 +2,34 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import Field, model_validator
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import Component, ComponentSpec
 from lfdkit.spec.types import NonNegativeInt, PositiveFloat, PositiveInt
+
+# Settings of the GP policy specs (here and in lfdkit.builtins.multioutput): the same name, type
+# and description in each; the defaults are given per spec.
+Optimize = Annotated[bool, Field(description="fit hyperparameters by maximising the log marginal likelihood")]
+Restarts = Annotated[NonNegativeInt, Field(description="extra random restarts of the optimiser")]
+NormalizeY = Annotated[bool, Field(description="standardise each output before fitting")]
+Replication = Annotated[Literal["auto", "off"], Field(description="exploit replicated inputs (thesis 6.5)")]
+MaxIter = Annotated[PositiveInt, Field(description="L-BFGS-B iterations per start")]
+Seed = Annotated[NonNegativeInt, Field(description="seed of the random restarts")]
+
+
+def check_bounds(name: str, bounds: tuple[float, float]) -> None:
+    lo, hi = bounds
+    if not lo < hi:
+        raise ValueError(f"{name}: lower {lo} must be below upper {hi}")
+
+
+def gp_settings(spec: Any) -> dict[str, Any]:
+    """The keyword arguments of a GP policy class that every GP policy spec has."""
+    names = ("optimize", "restarts", "normalize_y", "replication", "noise_fixed", "noise_bounds", "maxiter", "seed")
+    return {name: getattr(spec, name) for name in names}
 
 
 class GPPolicySpec(ComponentSpec):
@@ -18,41 +39,28 @@ class GPPolicySpec(ComponentSpec):
     type: Literal["gp"] = "gp"
     kernel: Component("kernel") = Field(description="covariance function")  # type: ignore[valid-type]
     noise: PositiveFloat = Field(0.01, description="observation noise variance (in normalised units if normalize_y)")
-    optimize: bool = Field(True, description="fit hyperparameters by maximising the log marginal likelihood")
-    restarts: NonNegativeInt = Field(3, description="extra random restarts of the optimiser")
-    normalize_y: bool = Field(True, description="standardise each output before fitting")
-    replication: Literal["auto", "off"] = Field("auto", description="exploit replicated inputs (thesis 6.5)")
+    optimize: Optimize = True
+    restarts: Restarts = 3
+    normalize_y: NormalizeY = True
+    replication: Replication = "auto"
     noise_fixed: bool = Field(False, description="keep the noise variance at its given value")
     noise_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
         (1e-5, 1e5), description="[lower, upper] bounds of the noise variance while optimising"
     )
-    maxiter: PositiveInt = Field(200, description="L-BFGS-B iterations per start")
-    seed: NonNegativeInt = Field(0, description="seed of the random restarts")
+    maxiter: MaxIter = 200
+    seed: Seed = 0
     uncertainty: Component("uncertainty") | None = Field(  # type: ignore[valid-type]
         None, description="task-uncertainty model (default: homoscedastic, the noise above)")
 
     @model_validator(mode="after")
     def _check_bounds(self) -> "GPPolicySpec":
-        lo, hi = self.noise_bounds
-        if not lo < hi:
-            raise ValueError(f"noise_bounds: lower {lo} must be below upper {hi}")
+        check_bounds("noise_bounds", self.noise_bounds)
         return self
 
     def build(self) -> Any:
         from lfdkit.policies.gp import GPPolicy
 
-        policy = GPPolicy(
-            kernel=self.kernel.build(),
-            noise=self.noise,
-            optimize=self.optimize,
-            restarts=self.restarts,
-            normalize_y=self.normalize_y,
-            replication=self.replication,
-            noise_fixed=self.noise_fixed,
-            noise_bounds=self.noise_bounds,
-            maxiter=self.maxiter,
-            seed=self.seed,
-        )
+        policy = GPPolicy(kernel=self.kernel.build(), noise=self.noise, **gp_settings(self))
         return policy if self.uncertainty is None else self.uncertainty.build().make_policy(policy)
 
 

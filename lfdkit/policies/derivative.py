@@ -17,7 +17,6 @@ the demonstration's duration T (dy/ds = T dy/dt); a predicted dy/ds divided by T
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -30,23 +29,11 @@ from lfdkit.gp.kernels.base import Kernel
 from lfdkit.gp.optimize import maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
 from lfdkit.inputs import as_design
+from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
 from lfdkit.policies.gp import Prediction
 
 
-def _as_2d(a: np.ndarray, name: str, cols: int | None = None, allow_nan: bool = False) -> np.ndarray:
-    a = np.asarray(a, dtype=np.float64)
-    if a.ndim == 1:
-        a = a[:, None]
-    if a.ndim != 2:
-        raise ValueError(f"{name} must have shape (N, k), got {a.shape}")
-    if np.any(np.isinf(a) if allow_nan else ~np.isfinite(a)):
-        raise ValueError(f"{name} has non-finite values" + (" (NaN marks a missing derivative)" if allow_nan else ""))
-    if cols is not None and a.shape[1] != cols:
-        raise ValueError(f"{name} must have {cols} columns, got {a.shape[1]}")
-    return a
-
-
-class DerivativeGPPolicy:
+class DerivativeGPPolicy(GPPolicyBase):
     """Exact GP policy with derivative observations and derivative predictions.
 
     Args:
@@ -64,6 +51,7 @@ class DerivativeGPPolicy:
     """
 
     type_name = "gp_derivative"
+    _label = "DerivativeGPPolicy"
 
     def __init__(
         self,
@@ -83,78 +71,42 @@ class DerivativeGPPolicy:
         derivative_noise_fixed: bool = False,
         warm_start: bool = True,
     ):
-        if replication not in ("auto", "off"):
-            raise ValueError(f"replication must be 'auto' or 'off', got {replication!r}")
+        super().__init__(optimize, restarts, normalize_y, replication, seed, maxiter, noise_bounds, noise_fixed)
         if int(derivative_dim) < 0:
             raise ValueError("derivative_dim must be an input column >= 0")
         self.kernel = kernel
         self.noise = float(noise)
         self.derivative_noise = float(derivative_noise)
         self.derivative_dim = int(derivative_dim)
-        self.optimize = bool(optimize)
-        self.restarts = int(restarts)
-        self.normalize_y = bool(normalize_y)
-        self.replication = replication
-        self.seed = int(seed)
-        self.maxiter = int(maxiter)
-        self.noise_bounds = None if noise_bounds is None else (float(noise_bounds[0]), float(noise_bounds[1]))
-        self.noise_fixed = bool(noise_fixed)
         self.derivative_noise_bounds = (
             None if derivative_noise_bounds is None else (float(derivative_noise_bounds[0]), float(derivative_noise_bounds[1]))
         )
         self.derivative_noise_fixed = bool(derivative_noise_fixed)
         self.warm_start = bool(warm_start)
         self.gps: list[DerivativeGP] = []
-        self.fit_info: dict[str, Any] = {}
-        self._X: np.ndarray | None = None
-        self._Y: np.ndarray | None = None
         self._dX: np.ndarray | None = None
         self._dY: np.ndarray | None = None
-        self._noise_var: np.ndarray | None = None
-        self._y_mean = np.zeros(0)
-        self._y_std = np.ones(0)
-
-    @property
-    def is_fitted(self) -> bool:
-        return bool(self.gps)
-
-    @property
-    def input_dim(self) -> int:
-        return 0 if self._X is None else int(self._X.shape[1])
-
-    @property
-    def output_dim(self) -> int:
-        return 0 if self._Y is None else int(self._Y.shape[1])
 
     # ------------------------------------------------------------------ fit
     def _setup(self, X: np.ndarray, Y: np.ndarray, dY: np.ndarray | None, dX: np.ndarray | None,
                noise_var: np.ndarray | None) -> None:
-        X = _as_2d(X, "X")
-        Y = _as_2d(Y, "Y")
+        X = as_2d(X, "X")
+        Y = as_2d(Y, "Y")
         if X.shape[0] != Y.shape[0]:
             raise ValueError(f"X has {X.shape[0]} rows but Y has {Y.shape[0]}")
         d, m = X.shape[1], Y.shape[1]
         if self.derivative_dim >= d:
             raise ValueError(f"derivative_dim {self.derivative_dim} is not an input column (inputs have {d})")
         if dY is not None:
-            dY = _as_2d(dY, "dY", cols=m, allow_nan=True)
-            dX = X if dX is None else _as_2d(dX, "dX", cols=d)
+            dY = as_2d(dY, "dY", cols=m, nan_marks="a missing derivative")
+            dX = X if dX is None else as_2d(dX, "dX", cols=d)
             if dX.shape[0] != dY.shape[0]:
                 raise ValueError(f"dX has {dX.shape[0]} rows but dY has {dY.shape[0]}")
         elif dX is not None:
             raise ValueError("dX given without dY")
-        if noise_var is not None:
-            noise_var = _as_2d(noise_var, "noise_var")
-            noise_var = np.repeat(noise_var, m, axis=1) if noise_var.shape[1] == 1 and m > 1 else noise_var
-            if noise_var.shape != Y.shape or np.any(noise_var < 0):
-                raise ValueError(f"noise_var must be >= 0 with the shape of Y {Y.shape}, got {noise_var.shape}")
+        noise_var = self._check_noise_var(noise_var, Y)
         self._X, self._Y, self._dX, self._dY, self._noise_var = X, Y, dX, dY, noise_var
-        if self.normalize_y and Y.shape[0] > 0:
-            self._y_mean = Y.mean(axis=0)
-            std = Y.std(axis=0)
-            self._y_std = np.where(std < 10 * np.finfo(np.float64).eps, 1.0, std)
-        else:
-            self._y_mean, self._y_std = np.zeros(m), np.ones(m)
+        self._set_scaling(Y)
 
     def _set_gp_data(self, gp: DerivativeGP, j: int) -> None:
         assert self._X is not None and self._Y is not None
@@ -169,7 +121,7 @@ class DerivativeGPPolicy:
         gp.set_observations(self._X, yj, dX=dXj, dy=dyj, dims=self.derivative_dim, noise_var=nv)
 
     def _new_gp(self, kernel: Kernel, noise: float | None = None, derivative_noise: float | None = None) -> DerivativeGP:
-        noise_p = Parameter(self.noise if noise is None else noise, bounds=self.noise_bounds, fixed=self.noise_fixed)
+        noise_p = self._new_noise(self.noise if noise is None else noise)
         dnoise_p = Parameter(self.derivative_noise if derivative_noise is None else derivative_noise,
                              bounds=self.derivative_noise_bounds, fixed=self.derivative_noise_fixed)
         return DerivativeGP(kernel, noise_p, dnoise_p, replication=self.replication)
@@ -231,10 +183,8 @@ class DerivativeGPPolicy:
         for j in range(self._Y.shape[1]):
             gp = self._new_gp(self.kernel.copy())
             self._set_gp_data(gp, j)
-            info: dict[str, Any] = {}
-            if self.optimize:
-                res = maximize(gp.objective, gp.parameters(), restarts=self.restarts, seed=rng, maxiter=self.maxiter)
-                info.update(res.to_dict())
+            info, res = self._optimize(gp, rng)
+            if res is not None:
                 kernel, noise0, dnoise0, warm = self._warm_start(j, rng)
                 if warm:  # one more start, from the values-only fit; the better end point is kept
                     gw = self._new_gp(kernel, noise0, dnoise0)
@@ -246,9 +196,6 @@ class DerivativeGPPolicy:
                         info.update(rw.to_dict(), starts=res.starts + 1, nfev=res.nfev + rw.nfev,
                                     lml_starts=res.lml_starts + rw.lml_starts)
                     info["warm_start"] = warm
-            else:
-                with torch.no_grad():
-                    info["lml"] = float(gp.log_marginal_likelihood())
             gp.fit_posterior()
             self.gps.append(gp)
             assert gp.noise is not None
@@ -277,15 +224,8 @@ class DerivativeGPPolicy:
 
     # -------------------------------------------------------------- predict
     def _predict(self, Xs: np.ndarray, order: int, full_cov: bool, noise_var: np.ndarray | None) -> Prediction:
-        if not self.gps:
-            raise RuntimeError("DerivativeGPPolicy.predict before fit")
-        Xs = _as_2d(as_design(self, Xs), "Xs")  # a mapping name -> values uses the input schema
-        if Xs.shape[1] != self.input_dim:
-            raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
-        ns, m = Xs.shape[0], len(self.gps)
-        extra = np.zeros((ns, m))
-        if noise_var is not None:
-            extra = np.broadcast_to(_as_2d(noise_var, "noise_var"), (ns, m)).astype(np.float64)
+        Xs, extra = self._query(Xs, noise_var)
+        ns, m = extra.shape
         mean, lvar, nvar = np.empty((ns, m)), np.empty((ns, m)), np.empty((ns, m))
         lcov = np.empty((m, ns, ns)) if full_cov else None
         for j, gp in enumerate(self.gps):
@@ -300,11 +240,7 @@ class DerivativeGPPolicy:
             nvar[:, j] = (0.0 if hom is None else float(hom.numpy()) * s**2) + extra[:, j]
             if lcov is not None and lp.cov is not None:
                 lcov[j] = lp.cov * s**2
-        cov = None
-        if lcov is not None:
-            cov = lcov.copy()
-            idx = np.arange(ns)
-            cov[:, idx, idx] += nvar.T
+        cov = None if lcov is None else add_noise_diag(lcov, nvar)
         return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov)
 
     def predict(self, Xs: np.ndarray, full_cov: bool = False, noise_var: np.ndarray | None = None) -> Prediction:
@@ -334,7 +270,7 @@ class DerivativeGPPolicy:
         if not self.gps:
             raise RuntimeError("DerivativeGPPolicy.predict before fit")
         dim = self.derivative_dim if dim is None else int(dim)
-        Xs = _as_2d(as_design(self, Xs), "Xs")
+        Xs = as_2d(as_design(self, Xs), "Xs")
         if Xs.shape[1] != self.input_dim or not 0 <= dim < self.input_dim:
             raise ValueError(f"Xs must have {self.input_dim} columns and dim be one of them")
         ns, m = Xs.shape[0], len(self.gps)
@@ -347,10 +283,6 @@ class DerivativeGPPolicy:
             cov[:, j] = out["cov"] * s**2
         return {"mean": mean, "derivative_mean": dmean, "cov": cov}
 
-    def __call__(self, Xs: np.ndarray) -> np.ndarray:
-        """The predictive mean of the values (n*, m)."""
-        return self.predict(Xs).mean
-
     # ----------------------------------------------------------- save/load
     def to_spec(self) -> dict[str, Any]:
         """The task-file mapping; after fit, with the learnt values of output 0."""
@@ -361,36 +293,26 @@ class DerivativeGPPolicy:
             "noise": float(g.noise.numpy()) if g and g.noise is not None else self.noise,
             "derivative_noise": float(g.derivative_noise.numpy()) if g else self.derivative_noise,
             "derivative_dim": self.derivative_dim,
-            "optimize": self.optimize,
-            "restarts": self.restarts,
-            "normalize_y": self.normalize_y,
-            "replication": self.replication,
-            "noise_fixed": self.noise_fixed,
-            "noise_bounds": list(self.noise_bounds or DEFAULT_BOUNDS),
-            "derivative_noise_fixed": self.derivative_noise_fixed,
-            "derivative_noise_bounds": list(self.derivative_noise_bounds or DEFAULT_BOUNDS),
-            "warm_start": self.warm_start,
-            "maxiter": self.maxiter,
-            "seed": self.seed,
+            **self._settings_spec(
+                derivative_noise_fixed=self.derivative_noise_fixed,
+                derivative_noise_bounds=list(self.derivative_noise_bounds or DEFAULT_BOUNDS),
+                warm_start=self.warm_start,
+            ),
         }
 
     def save(self, directory: str | Path) -> Path:
         """Write ``policy.json`` and ``arrays.npz`` (no pickle) into ``directory``."""
         from lfdkit.persist import write_policy
 
-        if not self.gps or self._X is None or self._Y is None:
-            raise RuntimeError("DerivativeGPPolicy.save before fit")
-        arrays: dict[str, np.ndarray] = {"X": self._X, "Y": self._Y, "y_mean": self._y_mean, "y_std": self._y_std}
-        if self._dY is not None and self._dX is not None:
-            arrays["dX"], arrays["dY"] = self._dX, self._dY
-        if self._noise_var is not None:
-            arrays["noise_var"] = self._noise_var
+        derivs = {"dX": self._dX, "dY": self._dY} if self._dY is not None and self._dX is not None else {}
+        arrays = self._data_arrays(**derivs)
+        assert self._X is not None
         outputs = []
         for j, gp in enumerate(self.gps):
             assert gp.noise is not None
             outputs.append({"kernel": gp.base.to_spec(), "noise": float(gp.noise.numpy()),
                             "derivative_noise": float(gp.derivative_noise.numpy())})
-            arrays[f"raw_kernel_{j}"] = np.concatenate([p.get_raw() for _, p in gp.base.named_parameters()] or [np.zeros(0)])
+            arrays[f"raw_kernel_{j}"] = pack_raw(p for _, p in gp.base.named_parameters())
             arrays[f"raw_noise_{j}"] = gp.noise.get_raw()
             arrays[f"raw_derivative_noise_{j}"] = gp.derivative_noise.get_raw()
         meta = {
@@ -398,27 +320,19 @@ class DerivativeGPPolicy:
             "outputs": outputs,
             "shapes": {"N": int(self._X.shape[0]), "N_derivative": 0 if self._dY is None else int(self._dY.shape[0]),
                        "input_dim": self.input_dim, "output_dim": self.output_dim},
-            "fit_info": json.loads(json.dumps(self.fit_info, default=float)),
+            "fit_info": self._fit_info_json(),
         }
         return write_policy(directory, meta, arrays)
 
     def load_state(self, meta: dict[str, Any], arrays: dict[str, np.ndarray], build_kernel: Any) -> None:
         """Restore a fitted state written by :meth:`save` (called by :func:`lfdkit.persist.load_policy`)."""
-        self._X = np.asarray(arrays["X"], dtype=np.float64)
-        self._Y = np.asarray(arrays["Y"], dtype=np.float64)
+        self._load_data(arrays)
         self._dX = np.asarray(arrays["dX"], dtype=np.float64) if "dX" in arrays else None
         self._dY = np.asarray(arrays["dY"], dtype=np.float64) if "dY" in arrays else None
-        self._noise_var = np.asarray(arrays["noise_var"], dtype=np.float64) if "noise_var" in arrays else None
-        self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
-        self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)
         self.gps = []
         for j, out in enumerate(meta["outputs"]):
             kernel = build_kernel(out["kernel"])
-            raw = np.asarray(arrays[f"raw_kernel_{j}"], dtype=np.float64)
-            i = 0
-            for _, p in kernel.named_parameters():
-                p.set_raw(raw[i:i + p.size])
-                i += p.size
+            unpack_raw((p for _, p in kernel.named_parameters()), arrays[f"raw_kernel_{j}"])
             gp = self._new_gp(kernel)
             assert gp.noise is not None
             gp.noise.set_raw(np.asarray(arrays[f"raw_noise_{j}"]))
@@ -427,13 +341,3 @@ class DerivativeGPPolicy:
             gp.fit_posterior()
             self.gps.append(gp)
         self.fit_info = dict(meta.get("fit_info", {}))
-
-    @classmethod
-    def load(cls, directory: str | Path) -> "DerivativeGPPolicy":
-        """Load a policy saved by :meth:`save` (through ``lfdkit.build``)."""
-        from lfdkit.persist import load_policy
-
-        policy = load_policy(directory)
-        if not isinstance(policy, cls):
-            raise TypeError(f"{directory} holds a {type(policy).__name__}, not a {cls.__name__}")
-        return policy

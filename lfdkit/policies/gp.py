@@ -12,22 +12,18 @@ vector from a heteroscedastic model (``fit(..., noise_var=)``) is always in orig
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from lfdkit.inputs import as_design
 import torch
 
 from lfdkit.gp.exact import ExactGP
 from lfdkit.gp.kernels.base import Kernel
-from lfdkit.gp.optimize import maximize
-from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
 from lfdkit.gp.replication import find_replicates
+from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
 
 
 @dataclass
@@ -57,18 +53,7 @@ class Prediction:
         return np.sqrt(self.var)
 
 
-def _as_2d(a: np.ndarray, name: str) -> np.ndarray:
-    a = np.asarray(a, dtype=np.float64)
-    if a.ndim == 1:
-        a = a[:, None]
-    if a.ndim != 2:
-        raise ValueError(f"{name} must have shape (N, k), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} has non-finite values")
-    return a
-
-
-class GPPolicy:
+class GPPolicy(GPPolicyBase):
     """Exact GP policy with independent outputs.
 
     Args:
@@ -86,6 +71,7 @@ class GPPolicy:
     """
 
     type_name = "gp"
+    _label = "GPPolicy"
 
     def __init__(
         self,
@@ -100,61 +86,19 @@ class GPPolicy:
         noise_bounds: tuple[float, float] | None = None,
         noise_fixed: bool = False,
     ):
-        if replication not in ("auto", "off"):
-            raise ValueError(f"replication must be 'auto' or 'off', got {replication!r}")
+        super().__init__(optimize, restarts, normalize_y, replication, seed, maxiter, noise_bounds, noise_fixed)
         self.kernel = kernel
         self.noise = float(noise)
-        self.optimize = bool(optimize)
-        self.restarts = int(restarts)
-        self.normalize_y = bool(normalize_y)
-        self.replication = replication
-        self.seed = int(seed)
-        self.maxiter = int(maxiter)
-        self.noise_bounds = None if noise_bounds is None else (float(noise_bounds[0]), float(noise_bounds[1]))
-        self.noise_fixed = bool(noise_fixed)
         self.gps: list[ExactGP] = []
-        self.fit_info: dict[str, Any] = {}
-        self._X: np.ndarray | None = None
-        self._Y: np.ndarray | None = None
-        self._noise_var: np.ndarray | None = None
-        self._y_mean = np.zeros(0)
-        self._y_std = np.ones(0)
 
     # ------------------------------------------------------------------ fit
-    @property
-    def is_fitted(self) -> bool:
-        return bool(self.gps)
-
-    @property
-    def input_dim(self) -> int:
-        return 0 if self._X is None else int(self._X.shape[1])
-
-    @property
-    def output_dim(self) -> int:
-        return 0 if self._Y is None else int(self._Y.shape[1])
-
-    def _new_noise(self, value: float) -> Parameter:
-        return Parameter(value, bounds=self.noise_bounds, fixed=self.noise_fixed)
-
     def _setup(self, X: np.ndarray, Y: np.ndarray, noise_var: np.ndarray | None) -> None:
-        X = _as_2d(X, "X")
-        Y = _as_2d(Y, "Y")
+        X = as_2d(X, "X")
+        Y = as_2d(Y, "Y")
         if X.shape[0] != Y.shape[0]:
             raise ValueError(f"X has {X.shape[0]} rows but Y has {Y.shape[0]}")
-        if noise_var is not None:
-            noise_var = _as_2d(noise_var, "noise_var")
-            if noise_var.shape[1] == 1 and Y.shape[1] > 1:
-                noise_var = np.repeat(noise_var, Y.shape[1], axis=1)
-            if noise_var.shape != Y.shape or np.any(noise_var < 0):
-                raise ValueError(f"noise_var must be >= 0 with the shape of Y {Y.shape}, got {noise_var.shape}")
-        self._X, self._Y, self._noise_var = X, Y, noise_var
-        if self.normalize_y:
-            self._y_mean = Y.mean(axis=0)
-            std = Y.std(axis=0)
-            self._y_std = np.where(std < 10 * np.finfo(np.float64).eps, 1.0, std)
-        else:
-            self._y_mean = np.zeros(Y.shape[1])
-            self._y_std = np.ones(Y.shape[1])
+        self._X, self._Y, self._noise_var = X, Y, self._check_noise_var(noise_var, Y)
+        self._set_scaling(Y)
 
     def _set_gp_data(self, gp: ExactGP, j: int, reps: Any) -> None:
         assert self._X is not None and self._Y is not None
@@ -179,13 +123,7 @@ class GPPolicy:
         for j in range(self._Y.shape[1]):
             gp = ExactGP(self.kernel.copy(), self._new_noise(self.noise), replication=self.replication)
             self._set_gp_data(gp, j, reps)
-            info: dict[str, Any] = {}
-            if self.optimize:
-                res = maximize(gp.objective, gp.parameters(), restarts=self.restarts, seed=rng, maxiter=self.maxiter)
-                info.update(res.to_dict())
-            else:
-                with torch.no_grad():
-                    info["lml"] = float(gp.log_marginal_likelihood())
+            info, _ = self._optimize(gp, rng)
             gp.fit_posterior()
             self.gps.append(gp)
             assert gp.noise is not None
@@ -212,15 +150,8 @@ class GPPolicy:
             noise_var: optional per-sample noise variances at Xs, (n*, m) or (n*, 1), original
                 units (R** of thesis 6.102, from a heteroscedastic model); added to the noise part.
         """
-        if not self.gps:
-            raise RuntimeError("GPPolicy.predict before fit")
-        Xs = _as_2d(as_design(self, Xs), "Xs")  # a mapping name -> values uses the input schema
-        if Xs.shape[1] != self.input_dim:
-            raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
-        ns, m = Xs.shape[0], len(self.gps)
-        extra = np.zeros((ns, m))
-        if noise_var is not None:
-            extra = np.broadcast_to(_as_2d(noise_var, "noise_var"), (ns, m)).astype(np.float64)
+        Xs, extra = self._query(Xs, noise_var)
+        ns, m = extra.shape
         mean = np.empty((ns, m))
         lvar = np.empty((ns, m))
         nvar = np.empty((ns, m))
@@ -234,16 +165,8 @@ class GPPolicy:
             nvar[:, j] = hom + extra[:, j]
             if lcov is not None and lp.cov is not None:
                 lcov[j] = lp.cov * s2
-        cov = None
-        if lcov is not None:
-            cov = lcov.copy()
-            idx = np.arange(ns)
-            cov[:, idx, idx] += nvar.T
+        cov = None if lcov is None else add_noise_diag(lcov, nvar)
         return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov)
-
-    def __call__(self, Xs: np.ndarray) -> np.ndarray:
-        """The predictive mean (n*, m)."""
-        return self.predict(Xs).mean
 
     def log_marginal_likelihood(self) -> float:
         """Sum over outputs of log p(y_j | X) at the current hyperparameters (standardised units)."""
@@ -259,38 +182,28 @@ class GPPolicy:
             "type": self.type_name,
             "kernel": kernel.to_spec(),
             "noise": noise,
-            "optimize": self.optimize,
-            "restarts": self.restarts,
-            "normalize_y": self.normalize_y,
-            "replication": self.replication,
-            "noise_fixed": self.noise_fixed,
-            "noise_bounds": list(self.noise_bounds or DEFAULT_BOUNDS),
-            "maxiter": self.maxiter,
-            "seed": self.seed,
+            **self._settings_spec(),
         }
 
     def save(self, directory: str | Path) -> Path:
         """Write ``policy.json`` and ``arrays.npz`` (no pickle) into ``directory``."""
         from lfdkit.persist import write_policy
 
-        if not self.gps or self._X is None or self._Y is None:
-            raise RuntimeError("GPPolicy.save before fit")
+        arrays = self._data_arrays()
+        assert self._X is not None
         outputs = []
-        arrays: dict[str, np.ndarray] = {"X": self._X, "Y": self._Y, "y_mean": self._y_mean, "y_std": self._y_std}
-        if self._noise_var is not None:
-            arrays["noise_var"] = self._noise_var
         for j, gp in enumerate(self.gps):
             assert gp.noise is not None
             outputs.append({"kernel": gp.kernel.to_spec(), "noise": float(gp.noise.numpy())})
             # exact raw values, so that a reload predicts bit for bit the same
-            arrays[f"raw_kernel_{j}"] = np.concatenate([p.get_raw() for _, p in gp.kernel.named_parameters()] or [np.zeros(0)])
+            arrays[f"raw_kernel_{j}"] = pack_raw(p for _, p in gp.kernel.named_parameters())
             arrays[f"raw_noise_{j}"] = gp.noise.get_raw()
         meta = {
             "policy": self.to_spec(),
             "outputs": outputs,
             "shapes": {"N": int(self._X.shape[0]), "input_dim": self.input_dim, "output_dim": self.output_dim},
             "has_noise_var": self._noise_var is not None,
-            "fit_info": json.loads(json.dumps(self.fit_info, default=float)),
+            "fit_info": self._fit_info_json(),
         }
         return write_policy(directory, meta, arrays)
 
@@ -299,20 +212,13 @@ class GPPolicy:
 
         ``build_kernel(mapping)`` builds a kernel from its spec (``lfdkit.build("kernel", .)``).
         """
-        self._X = np.asarray(arrays["X"], dtype=np.float64)
-        self._Y = np.asarray(arrays["Y"], dtype=np.float64)
-        self._noise_var = np.asarray(arrays["noise_var"]) if "noise_var" in arrays else None
-        self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
-        self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)
+        self._load_data(arrays)
+        assert self._X is not None
         reps = find_replicates(self._X) if self.replication == "auto" else None
         self.gps = []
         for j, out in enumerate(meta["outputs"]):
             kernel = build_kernel(out["kernel"])
-            raw = np.asarray(arrays[f"raw_kernel_{j}"], dtype=np.float64)
-            i = 0
-            for _, p in kernel.named_parameters():
-                p.set_raw(raw[i:i + p.size])
-                i += p.size
+            unpack_raw((p for _, p in kernel.named_parameters()), arrays[f"raw_kernel_{j}"])
             noise = self._new_noise(out["noise"])
             noise.set_raw(np.asarray(arrays[f"raw_noise_{j}"]))
             gp = ExactGP(kernel, noise, replication=self.replication)
@@ -320,13 +226,3 @@ class GPPolicy:
             gp.fit_posterior()
             self.gps.append(gp)
         self.fit_info = dict(meta.get("fit_info", {}))
-
-    @classmethod
-    def load(cls, directory: str | Path) -> "GPPolicy":
-        """Load a policy saved by :meth:`save` (through ``lfdkit.build``)."""
-        from lfdkit.persist import load_policy
-
-        policy = load_policy(directory)
-        if not isinstance(policy, cls):
-            raise TypeError(f"{directory} holds a {type(policy).__name__}, not a {cls.__name__}")
-        return policy

@@ -12,7 +12,6 @@ outputs; predictions are in the original units. NaN in Y marks a missing output 
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,9 +22,8 @@ import torch
 
 from lfdkit.gp.kernels.base import Kernel
 from lfdkit.gp.multioutput import LMCGP, LMCKernel, init_from_data
-from lfdkit.gp.optimize import maximize
-from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
 from lfdkit.inputs import as_design
+from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
 from lfdkit.policies.gp import Prediction
 
 
@@ -46,19 +44,7 @@ class LMCPrediction(Prediction):
     joint_latent_cov: np.ndarray | None = None
 
 
-def _as_2d(a: np.ndarray, name: str, allow_nan: bool = False) -> np.ndarray:
-    a = np.asarray(a, dtype=np.float64)
-    if a.ndim == 1:
-        a = a[:, None]
-    if a.ndim != 2:
-        raise ValueError(f"{name} must have shape (N, k), got {a.shape}")
-    bad = np.isinf(a) if allow_nan else ~np.isfinite(a)
-    if bad.any():
-        raise ValueError(f"{name} has non-finite values" + (" (NaN marks a missing output)" if allow_nan else ""))
-    return a
-
-
-class LMCPolicy:
+class LMCPolicy(GPPolicyBase):
     """Exact multi-output GP policy, linear model of coregionalisation.
 
     Args:
@@ -76,6 +62,7 @@ class LMCPolicy:
     """
 
     type_name = "lmc"
+    _label = "LMCPolicy"
 
     def __init__(
         self,
@@ -93,8 +80,7 @@ class LMCPolicy:
         noise_fixed: bool = False,
         kappa_bounds: tuple[float, float] = (1e-6, 1e5),
     ):
-        if replication not in ("auto", "off"):
-            raise ValueError(f"replication must be 'auto' or 'off', got {replication!r}")
+        super().__init__(optimize, restarts, normalize_y, replication, seed, maxiter, noise_bounds, noise_fixed)
         self.kernels = list(kernels)
         if not self.kernels:
             raise ValueError("LMCPolicy needs at least one latent kernel")
@@ -103,35 +89,13 @@ class LMCPolicy:
         self.coregionalization = None if coregionalization is None else [dict(c) for c in coregionalization]
         if self.coregionalization is not None and len(self.coregionalization) != len(self.kernels):
             raise ValueError(f"coregionalization has {len(self.coregionalization)} entries for {len(self.kernels)} kernels")
-        self.optimize = bool(optimize)
-        self.restarts = int(restarts)
-        self.normalize_y = bool(normalize_y)
-        self.replication = replication
-        self.seed = int(seed)
-        self.maxiter = int(maxiter)
-        self.noise_bounds = None if noise_bounds is None else (float(noise_bounds[0]), float(noise_bounds[1]))
-        self.noise_fixed = bool(noise_fixed)
         self.kappa_bounds = (float(kappa_bounds[0]), float(kappa_bounds[1]))
         self.gp: LMCGP | None = None
-        self.fit_info: dict[str, Any] = {}
-        self._X: np.ndarray | None = None
-        self._Y: np.ndarray | None = None
-        self._noise_var: np.ndarray | None = None
-        self._y_mean = np.zeros(0)
-        self._y_std = np.ones(0)
 
     # ------------------------------------------------------------ properties
     @property
     def is_fitted(self) -> bool:
         return self.gp is not None
-
-    @property
-    def input_dim(self) -> int:
-        return 0 if self._X is None else int(self._X.shape[1])
-
-    @property
-    def output_dim(self) -> int:
-        return 0 if self._Y is None else int(self._Y.shape[1])
 
     @property
     def lmc_kernel(self) -> LMCKernel:
@@ -147,7 +111,7 @@ class LMCPolicy:
         """Prior covariance between the outputs, (m, m), original units: sum_q B_q k_q(x, x)
         averaged over the rows of X (default: the training inputs). For stationary latent
         kernels it is the same at every x; the correlation it implies is what the LMC learnt."""
-        Xe = self._X if X is None else _as_2d(as_design(self, X), "X")
+        Xe = self._X if X is None else as_2d(as_design(self, X), "X")
         assert Xe is not None
         with torch.no_grad():
             C = self.lmc_kernel.cross_output_diag(torch.as_tensor(Xe, dtype=torch.float64)).mean(0).numpy()
@@ -162,26 +126,16 @@ class LMCPolicy:
 
     # ------------------------------------------------------------------ fit
     def _setup(self, X: np.ndarray, Y: np.ndarray, noise_var: np.ndarray | None) -> None:
-        X = _as_2d(X, "X")
-        Y = _as_2d(Y, "Y", allow_nan=True)
+        X = as_2d(X, "X")
+        Y = as_2d(Y, "Y", nan_marks="a missing output")
         if X.shape[0] != Y.shape[0]:
             raise ValueError(f"X has {X.shape[0]} rows but Y has {Y.shape[0]}")
-        if noise_var is not None:
-            noise_var = _as_2d(noise_var, "noise_var")
-            noise_var = np.broadcast_to(noise_var, Y.shape).copy() if noise_var.shape[1] == 1 else noise_var
-            if noise_var.shape != Y.shape or np.any(noise_var < 0):
-                raise ValueError(f"noise_var must be >= 0 with the shape of Y {Y.shape}, got {noise_var.shape}")
+        noise_var = self._check_noise_var(noise_var, Y)
         m = Y.shape[1]
         if len(self.noise) not in (1, m):
             raise ValueError(f"noise has {len(self.noise)} values for {m} outputs")
         self._X, self._Y, self._noise_var = X, Y, noise_var
-        if self.normalize_y:
-            with np.errstate(all="ignore"):
-                mu, std = np.nanmean(Y, axis=0), np.nanstd(Y, axis=0)
-            self._y_mean = np.where(np.isfinite(mu), mu, 0.0)
-            self._y_std = np.where(~np.isfinite(std) | (std < 10 * np.finfo(np.float64).eps), 1.0, std)
-        else:
-            self._y_mean, self._y_std = np.zeros(m), np.ones(m)
+        self._set_scaling(Y)
 
     def _standardised(self) -> tuple[np.ndarray, np.ndarray | None]:
         assert self._Y is not None
@@ -192,11 +146,7 @@ class LMCPolicy:
     def _make_gp(self, kernels: list[Kernel], L: list[np.ndarray] | None, kappa: list[np.ndarray] | None) -> LMCGP:
         m = self.output_dim
         lmc = LMCKernel(kernels, m, rank=self.rank, L=L, kappa=kappa, kappa_bounds=self.kappa_bounds)
-        noise = Parameter(
-            np.broadcast_to(np.asarray(self.noise, dtype=np.float64), (m,)).copy(),
-            bounds=self.noise_bounds,
-            fixed=self.noise_fixed,
-        )
+        noise = self._new_noise(np.broadcast_to(np.asarray(self.noise, dtype=np.float64), (m,)).copy())
         gp = LMCGP(lmc, noise, replication=self.replication)
         Ys, nv = self._standardised()
         assert self._X is not None
@@ -221,13 +171,7 @@ class LMCPolicy:
             Ys, _ = self._standardised()
             L, kappa = init_from_data(Ys, self.rank, len(self.kernels), rng, self.kappa_bounds)
         gp = self._make_gp([k.copy() for k in self.kernels], L, kappa)
-        info: dict[str, Any] = {}
-        if self.optimize:
-            res = maximize(gp.objective, gp.parameters(), restarts=self.restarts, seed=rng, maxiter=self.maxiter)
-            info.update(res.to_dict())
-        else:
-            with torch.no_grad():
-                info["lml"] = float(gp.log_marginal_likelihood())
+        info, _ = self._optimize(gp, rng)
         gp.fit_posterior()
         self.gp = gp
         B = gp.lmc.B_numpy()
@@ -265,15 +209,9 @@ class LMCPolicy:
             noise_var: optional extra noise variances at Xs, (n*, m) or (n*, 1), original units.
             output_cov: also the (n*, m, m) covariance between outputs at each input.
         """
-        if self.gp is None:
-            raise RuntimeError("LMCPolicy.predict before fit")
-        Xs = _as_2d(as_design(self, Xs), "Xs")  # a mapping name -> values uses the input schema
-        if Xs.shape[1] != self.input_dim:
-            raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
-        ns, m = Xs.shape[0], self.output_dim
-        extra = np.zeros((ns, m))
-        if noise_var is not None:
-            extra = np.broadcast_to(_as_2d(noise_var, "noise_var"), (ns, m)).astype(np.float64)
+        Xs, extra = self._query(Xs, noise_var)
+        ns, m = extra.shape
+        assert self.gp is not None
         out = self.gp.predict_outputs(Xs, full_cov=full_cov, output_cov=output_cov)
         s, mu = self._y_std, self._y_mean
         assert self.gp.noise is not None
@@ -292,15 +230,8 @@ class LMCPolicy:
             J = out["joint_cov"] * np.outer(sv, sv)
             pred.joint_latent_cov = J
             lcov = np.stack([J[j * ns:(j + 1) * ns, j * ns:(j + 1) * ns] for j in range(m)])
-            cov = lcov.copy()
-            i = np.arange(ns)
-            cov[:, i, i] += nvar.T
-            pred.latent_cov, pred.cov = lcov, cov
+            pred.latent_cov, pred.cov = lcov, add_noise_diag(lcov, nvar)
         return pred
-
-    def __call__(self, Xs: np.ndarray) -> np.ndarray:
-        """The predictive mean (n*, m)."""
-        return self.predict(Xs).mean
 
     # ----------------------------------------------------------- save/load
     def to_spec(self) -> dict[str, Any]:
@@ -314,38 +245,23 @@ class LMCPolicy:
             spec.update({"kernels": [k.to_spec() for k in self.kernels], "rank": self.rank,
                          "coregionalization": self.coregionalization,
                          "noise": self.noise[0] if len(self.noise) == 1 else list(self.noise)})
-        spec.update({
-            "optimize": self.optimize,
-            "restarts": self.restarts,
-            "normalize_y": self.normalize_y,
-            "replication": self.replication,
-            "noise_fixed": self.noise_fixed,
-            "noise_bounds": list(self.noise_bounds or DEFAULT_BOUNDS),
-            "kappa_bounds": list(self.kappa_bounds),
-            "maxiter": self.maxiter,
-            "seed": self.seed,
-        })
+        spec.update(self._settings_spec(kappa_bounds=list(self.kappa_bounds)))
         return spec
 
     def save(self, directory: str | Path) -> Path:
         """Write ``policy.json`` and ``arrays.npz`` (no pickle) into ``directory``."""
         from lfdkit.persist import write_policy
 
-        if self.gp is None or self._X is None or self._Y is None:
-            raise RuntimeError("LMCPolicy.save before fit")
-        assert self.gp.noise is not None
-        arrays: dict[str, np.ndarray] = {"X": self._X, "Y": self._Y, "y_mean": self._y_mean, "y_std": self._y_std}
-        if self._noise_var is not None:
-            arrays["noise_var"] = self._noise_var
+        arrays = self._data_arrays()
+        assert self.gp is not None and self.gp.noise is not None and self._X is not None
         # exact raw values (latent kernels, L_q, kappa_q), so that a reload predicts bit for bit the same
-        params = [p for _, p in self.gp.lmc.named_parameters()]
-        arrays["raw_kernel"] = np.concatenate([p.get_raw() for p in params] or [np.zeros(0)])
+        arrays["raw_kernel"] = pack_raw(p for _, p in self.gp.lmc.named_parameters())
         arrays["raw_noise"] = self.gp.noise.get_raw()
         meta = {
             "policy": self.to_spec(),
             "shapes": {"N": int(self._X.shape[0]), "input_dim": self.input_dim, "output_dim": self.output_dim},
             "has_noise_var": self._noise_var is not None,
-            "fit_info": json.loads(json.dumps(self.fit_info, default=float)),
+            "fit_info": self._fit_info_json(),
         }
         return write_policy(directory, meta, arrays)
 
@@ -354,30 +270,12 @@ class LMCPolicy:
 
         The kernels were already built from the saved spec (``meta["policy"]``); the exact raw
         values come from the arrays."""
-        self._X = np.asarray(arrays["X"], dtype=np.float64)
-        self._Y = np.asarray(arrays["Y"], dtype=np.float64)
-        self._noise_var = np.asarray(arrays["noise_var"], dtype=np.float64) if "noise_var" in arrays else None
-        self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
-        self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)
+        self._load_data(arrays)
         L, kappa = self._coreg_arrays()
         gp = self._make_gp([k.copy() for k in self.kernels], L, kappa)
-        raw = np.asarray(arrays["raw_kernel"], dtype=np.float64)
-        i = 0
-        for _, p in gp.lmc.named_parameters():
-            p.set_raw(raw[i:i + p.size])
-            i += p.size
+        unpack_raw((p for _, p in gp.lmc.named_parameters()), arrays["raw_kernel"])
         assert gp.noise is not None
         gp.noise.set_raw(np.asarray(arrays["raw_noise"], dtype=np.float64))
         gp.fit_posterior()
         self.gp = gp
         self.fit_info = dict(meta.get("fit_info", {}))
-
-    @classmethod
-    def load(cls, directory: str | Path) -> "LMCPolicy":
-        """Load a policy saved by :meth:`save` (through ``lfdkit.build``)."""
-        from lfdkit.persist import load_policy
-
-        policy = load_policy(directory)
-        if not isinstance(policy, cls):
-            raise TypeError(f"{directory} holds a {type(policy).__name__}, not a {cls.__name__}")
-        return policy

@@ -1,0 +1,200 @@
+"""What the exact GP policies (:mod:`~lfdkit.policies.gp`, :mod:`~lfdkit.policies.derivative`,
+:mod:`~lfdkit.policies.lmc`) share: the optimiser settings, the training data and output
+standardisation, query checks and the save/load boilerplate."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+import torch
+
+from lfdkit.gp.optimize import maximize
+from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
+from lfdkit.inputs import as_design
+
+
+def as_2d(a: np.ndarray, name: str, cols: int | None = None, nan_marks: str | None = None) -> np.ndarray:
+    """``a`` as a finite float64 (N, k) array ((N,) becomes (N, 1)); with ``nan_marks`` NaN is
+    allowed (it marks e.g. "a missing output"), with ``cols`` the number of columns is checked."""
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[:, None]
+    if a.ndim != 2:
+        raise ValueError(f"{name} must have shape (N, k), got {a.shape}")
+    if np.any(np.isinf(a) if nan_marks else ~np.isfinite(a)):
+        raise ValueError(f"{name} has non-finite values" + (f" (NaN marks {nan_marks})" if nan_marks else ""))
+    if cols is not None and a.shape[1] != cols:
+        raise ValueError(f"{name} must have {cols} columns, got {a.shape[1]}")
+    return a
+
+
+def pack_raw(params: Iterable[Parameter]) -> np.ndarray:
+    """The raw values of ``params`` in one vector (exact, so that a reload predicts bit for bit the same)."""
+    return np.concatenate([p.get_raw() for p in params] or [np.zeros(0)])
+
+
+def unpack_raw(params: Iterable[Parameter], raw: np.ndarray) -> None:
+    """Set ``params`` from a vector written by :func:`pack_raw`."""
+    raw = np.asarray(raw, dtype=np.float64)
+    i = 0
+    for p in params:
+        p.set_raw(raw[i:i + p.size])
+        i += p.size
+
+
+def add_noise_diag(lcov: np.ndarray, nvar: np.ndarray) -> np.ndarray:
+    """(m, n*, n*) covariances of y*: the latent ``lcov`` plus diag of the noise ``nvar`` (n*, m)."""
+    cov = lcov.copy()
+    idx = np.arange(lcov.shape[1])
+    cov[:, idx, idx] += nvar.T
+    return cov
+
+
+class GPPolicyBase:
+    """Settings, data and save/load shared by the exact GP policies (see :class:`lfdkit.policies.gp.GPPolicy`
+    for the arguments). A subclass sets ``type_name`` and ``_label`` (its name in messages)."""
+
+    type_name = ""
+    _label = ""
+
+    def __init__(
+        self,
+        optimize: bool,
+        restarts: int,
+        normalize_y: bool,
+        replication: str,
+        seed: int,
+        maxiter: int,
+        noise_bounds: tuple[float, float] | None,
+        noise_fixed: bool,
+    ):
+        if replication not in ("auto", "off"):
+            raise ValueError(f"replication must be 'auto' or 'off', got {replication!r}")
+        self.optimize = bool(optimize)
+        self.restarts = int(restarts)
+        self.normalize_y = bool(normalize_y)
+        self.replication = replication
+        self.seed = int(seed)
+        self.maxiter = int(maxiter)
+        self.noise_bounds = None if noise_bounds is None else (float(noise_bounds[0]), float(noise_bounds[1]))
+        self.noise_fixed = bool(noise_fixed)
+        self.fit_info: dict[str, Any] = {}
+        self._X: np.ndarray | None = None
+        self._Y: np.ndarray | None = None
+        self._noise_var: np.ndarray | None = None
+        self._y_mean = np.zeros(0)
+        self._y_std = np.ones(0)
+
+    @property
+    def is_fitted(self) -> bool:
+        return bool(self.gps)  # type: ignore[attr-defined]  # one GP per output (LMCPolicy overrides)
+
+    @property
+    def input_dim(self) -> int:
+        return 0 if self._X is None else int(self._X.shape[1])
+
+    @property
+    def output_dim(self) -> int:
+        return 0 if self._Y is None else int(self._Y.shape[1])
+
+    def __call__(self, Xs: np.ndarray) -> np.ndarray:
+        """The predictive mean (n*, m)."""
+        return self.predict(Xs).mean  # type: ignore[attr-defined]
+
+    # ------------------------------------------------------------------ fit
+    def _new_noise(self, value: Any) -> Parameter:
+        return Parameter(value, bounds=self.noise_bounds, fixed=self.noise_fixed)
+
+    @staticmethod
+    def _check_noise_var(noise_var: np.ndarray | None, Y: np.ndarray) -> np.ndarray | None:
+        """Per-sample noise variances (N, m) or (N, 1) as (N, m), checked against Y."""
+        if noise_var is None:
+            return None
+        noise_var = as_2d(noise_var, "noise_var")
+        if noise_var.shape[1] == 1 and Y.shape[1] > 1:
+            noise_var = np.repeat(noise_var, Y.shape[1], axis=1)
+        if noise_var.shape != Y.shape or np.any(noise_var < 0):
+            raise ValueError(f"noise_var must be >= 0 with the shape of Y {Y.shape}, got {noise_var.shape}")
+        return noise_var
+
+    def _set_scaling(self, Y: np.ndarray) -> None:
+        """Output standardisation (mean 0, std 1 per output; NaN = missing) if ``normalize_y``."""
+        m = Y.shape[1]
+        if self.normalize_y and Y.shape[0] > 0:
+            with np.errstate(all="ignore"):  # without NaN, bit for bit Y.mean(0), Y.std(0)
+                mu, std = np.nanmean(Y, axis=0), np.nanstd(Y, axis=0)
+            self._y_mean = np.where(np.isfinite(mu), mu, 0.0)
+            self._y_std = np.where(~np.isfinite(std) | (std < 10 * np.finfo(np.float64).eps), 1.0, std)
+        else:
+            self._y_mean, self._y_std = np.zeros(m), np.ones(m)
+
+    def _optimize(self, gp: Any, rng: np.random.Generator) -> tuple[dict[str, Any], Any]:
+        """Fit gp's hyperparameters (if ``optimize``): its fit info and the optimiser's result (or None)."""
+        if self.optimize:
+            res = maximize(gp.objective, gp.parameters(), restarts=self.restarts, seed=rng, maxiter=self.maxiter)
+            return res.to_dict(), res
+        with torch.no_grad():
+            return {"lml": float(gp.log_marginal_likelihood())}, None
+
+    # -------------------------------------------------------------- predict
+    def _query(self, Xs: np.ndarray, noise_var: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Checked query inputs Xs (n*, d) and the extra noise variances at them (n*, m)."""
+        if not self.is_fitted:
+            raise RuntimeError(f"{self._label}.predict before fit")
+        Xs = as_2d(as_design(self, Xs), "Xs")  # a mapping name -> values uses the input schema
+        if Xs.shape[1] != self.input_dim:
+            raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
+        ns, m = Xs.shape[0], self.output_dim
+        extra = np.zeros((ns, m))
+        if noise_var is not None:
+            extra = np.broadcast_to(as_2d(noise_var, "noise_var"), (ns, m)).astype(np.float64)
+        return Xs, extra
+
+    # ----------------------------------------------------------- save/load
+    def _settings_spec(self, **extra: Any) -> dict[str, Any]:
+        """The optimiser settings of :meth:`to_spec`, ``extra`` before ``maxiter`` and ``seed``."""
+        return {
+            "optimize": self.optimize,
+            "restarts": self.restarts,
+            "normalize_y": self.normalize_y,
+            "replication": self.replication,
+            "noise_fixed": self.noise_fixed,
+            "noise_bounds": list(self.noise_bounds or DEFAULT_BOUNDS),
+            **extra,
+            "maxiter": self.maxiter,
+            "seed": self.seed,
+        }
+
+    def _data_arrays(self, **extra: np.ndarray) -> dict[str, np.ndarray]:
+        """The training data and scaling for ``arrays.npz`` (``extra`` before ``noise_var``)."""
+        if not self.is_fitted or self._X is None or self._Y is None:
+            raise RuntimeError(f"{self._label}.save before fit")
+        arrays: dict[str, np.ndarray] = {"X": self._X, "Y": self._Y, "y_mean": self._y_mean, "y_std": self._y_std}
+        arrays.update(extra)
+        if self._noise_var is not None:
+            arrays["noise_var"] = self._noise_var
+        return arrays
+
+    def _fit_info_json(self) -> dict[str, Any]:
+        return json.loads(json.dumps(self.fit_info, default=float))
+
+    def _load_data(self, arrays: dict[str, np.ndarray]) -> None:
+        """Restore the training data and scaling written by :meth:`_data_arrays`."""
+        self._X = np.asarray(arrays["X"], dtype=np.float64)
+        self._Y = np.asarray(arrays["Y"], dtype=np.float64)
+        self._noise_var = np.asarray(arrays["noise_var"], dtype=np.float64) if "noise_var" in arrays else None
+        self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
+        self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)
+
+    @classmethod
+    def load(cls, directory: str | Path) -> Any:
+        """Load a policy saved by :meth:`save` (through ``lfdkit.build``)."""
+        from lfdkit.persist import load_policy
+
+        policy = load_policy(directory)
+        if not isinstance(policy, cls):
+            raise TypeError(f"{directory} holds a {type(policy).__name__}, not a {cls.__name__}")
+        return policy
