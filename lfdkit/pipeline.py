@@ -171,6 +171,7 @@ def _align(ctx: RunContext) -> None:
         return
     with ctx.progress.stage("align", f"'{ctx.task.align.type}'"):
         aligner = ctx.task.align.build()
+        ctx.cache["unaligned"] = ctx.dataset
         aligned = ctx.call(aligner.align, demos=list(ctx.dataset), channels=list(ctx.task.outputs))
         ctx.dataset = aligned if isinstance(aligned, Dataset) else Dataset(aligned)
 

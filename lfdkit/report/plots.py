@@ -5,7 +5,9 @@
   with the demonstrations behind it;
 - ``path_xy.png`` (tasks with two outputs): the demonstrated paths and the
   policy's mean path with its 95% band;
-- ``heldout.png``: leave-one-out predictions against each held-out demonstration.
+- ``heldout.png``: leave-one-out predictions against each held-out demonstration;
+- ``alignment.png`` (tasks with ``align``): the outputs before and after alignment;
+- ``online_adaptation_<k>.png`` (protocol ``online_adaptation``): adapted predictions and MSPE.
 """
 
 from __future__ import annotations
@@ -150,6 +152,35 @@ def plot_heldout(ctx: RunContext) -> str | None:
     return _save(fig, ctx, "heldout.png")
 
 
+def plot_alignment(ctx: RunContext) -> str | None:
+    """Every output before (over each demonstration's own phase) and after temporal alignment."""
+    raw = ctx.cache.get("unaligned")
+    if raw is None:
+        return None
+    outputs = ctx.task.outputs
+    fig, axes = plt.subplots(len(outputs), 2, figsize=(10, 2.3 * len(outputs)), sharex=True, squeeze=False)
+    aligned = {d.name: d for d in ctx.dataset}
+    if ctx.holdout is not None:
+        aligned.update({d.name: d for d in ctx.holdout})
+    for i, d in enumerate(raw):
+        color = f"C{i % 10}"
+        for j, name in enumerate(outputs):
+            axes[j, 0].plot(d.phase, d[name], color=color, lw=1)
+            if d.name in aligned:
+                a = aligned[d.name]
+                axes[j, 1].plot(a.phase, a[name], color=color, lw=1, label=d.name if j == 0 else None)
+    for j, name in enumerate(outputs):
+        axes[j, 0].set_ylabel(_label(ctx, name))
+    axes[0, 0].set_title("recorded (phase of each demonstration)", fontsize=9)
+    axes[0, 1].set_title(f"aligned ({ctx.task.align.type}) on a common phase", fontsize=9)
+    axes[-1, 0].set_xlabel("phase s")
+    axes[-1, 1].set_xlabel("common phase s")
+    if len(raw) <= 10:
+        axes[0, 1].legend(fontsize=6)
+    fig.suptitle(f"{ctx.task.name}: temporal alignment", fontsize=10)
+    return _save(fig, ctx, "alignment.png")
+
+
 def plot_online_adaptation(ctx: RunContext) -> list[str]:
     """Per held-out demonstration: adapted predictions and MSPE over phase (thesis fig. 6.29)."""
     from lfdkit.adaptation.online import plot_online_adaptation as _plot
@@ -166,6 +197,9 @@ def write_plots(ctx: RunContext) -> list[str]:
     """Write every plot that applies to this task; returns the file names."""
     names = [plot_demonstrations(ctx), plot_policy(ctx)]
     names += plot_online_adaptation(ctx)
+    aligned = plot_alignment(ctx)
+    if aligned:
+        names.append(aligned)
     if len(ctx.task.outputs) == 2:
         names.append(plot_path_xy(ctx))
     held = plot_heldout(ctx)
