@@ -96,18 +96,42 @@ class ProductSpec(ComponentSpec):
     Fields:
         joint: multiply the joint predictive distributions over the query set instead of each
             query point's marginals.
+        with_policies: folders of saved policies (``lfdkit run``'s ``DIR/policy``), relative to
+            the task file, combined with the task's learnt policy.
 
-    The operator's ``apply(p1, p2, ...)`` combines the given fitted policies.
+    The operator's ``apply(p1, p2, ...)`` combines the given fitted policies; in a task file it
+    combines the learnt policy with ``with_policies``.
     """
 
     kind: ClassVar[str] = "adaptation"
     type: Literal["product"] = "product"
     joint: bool = Field(False, description="product of the joint distributions over the query set")
+    with_policies: list[str] = Field(
+        default_factory=list, description="saved policy folders (relative to the task file) to combine with"
+    )
 
     def build(self) -> Any:
         from lfdkit.adaptation.product import PolicyProduct
 
-        return PolicyProduct(joint=self.joint)
+        op = PolicyProduct(joint=self.joint)
+        return _WithSavedPolicies(op, self.with_policies) if self.with_policies else op
+
+
+class _WithSavedPolicies:
+    """Task-file form of the product: load saved policies (relative to the task file) and combine."""
+
+    def __init__(self, op: Any, folders: list[str]):
+        self.op = op
+        self.folders = folders
+
+    def apply(self, policy: Any, context: Any = None) -> Any:
+        from pathlib import Path
+
+        import lfdkit
+
+        base = Path(context.task.base_dir) if context is not None else Path.cwd()
+        others = [lfdkit.load_policy(base / f) for f in self.folders]
+        return self.op.apply(policy, *others)
 
 
 @hookimpl

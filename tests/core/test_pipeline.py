@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -70,3 +71,20 @@ def test_holdout_is_never_learnt_from(velocity_task: Path, tmp_path: Path) -> No
     with pytest.raises(LfdkitError, match="evaluate.holdout: no demonstration matches"):
         lfdkit.run(velocity_task, out=tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_product_with_a_saved_policy_from_the_task_file(velocity_task: Path, tmp_path: Path) -> None:
+    """adapt: [{type: product, with_policies: [...]}] combines the learnt policy with a saved one."""
+    plain = TASK.replace("derivatives: {channels: {y: dy}}\n", "").replace("gp_derivative", "gp")
+    velocity_task.write_text(plain)
+    lfdkit.run(velocity_task, out=tmp_path / "first")
+    velocity_task.write_text(plain.replace("evaluate:", "adapt: [{type: product, with_policies: [first/policy]}]\nevaluate:"))
+    assert lfdkit.run(velocity_task, out=tmp_path / "second")["task"] == "velocities"
+    task = lfdkit.load_task(velocity_task)
+    single = lfdkit.load_policy(tmp_path / "first" / "policy")
+    combined = task.adapt[0].build().apply(single, context=SimpleNamespace(task=task))
+    s = np.linspace(0, 1, 5)[:, None]
+    a, b = single.predict(s), combined.predict(s)
+    # the product of a Gaussian with itself: same mean, half the variance (thesis 6.94-6.96)
+    np.testing.assert_allclose(b.mean, a.mean, atol=1e-9)
+    np.testing.assert_allclose(b.var, a.var / 2, rtol=1e-6)
