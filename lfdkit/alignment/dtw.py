@@ -31,6 +31,18 @@ def _as_sequence(y: np.ndarray, name: str) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
+
+def _pair(y1: np.ndarray, y2: np.ndarray, window: int | None) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Both sequences checked for matching dimensions, and dtaidistance's keyword arguments."""
+    a = _as_sequence(y1, "y1")
+    b = _as_sequence(y2, "y2")
+    if a.ndim != b.ndim or (a.ndim == 2 and a.shape[1] != b.shape[1]):
+        raise DataError(f"dtw: sequences have different dimensions: {a.shape} and {b.shape}")
+    kwargs: dict = {"inner_dist": "euclidean"}
+    if window is not None:
+        kwargs["window"] = int(window)
+    return a, b, kwargs
+
 def cumulative_cost(y1: np.ndarray, y2: np.ndarray, window: int | None = None) -> np.ndarray:
     """Cumulative distance matrix ``gamma`` (6.60) of shape ``(n, m)`` under the Euclidean distance.
 
@@ -46,13 +58,7 @@ def cumulative_cost(y1: np.ndarray, y2: np.ndarray, window: int | None = None) -
     from dtaidistance import dtw as _dtw
     from dtaidistance import dtw_ndim as _dtw_ndim
 
-    a = _as_sequence(y1, "y1")
-    b = _as_sequence(y2, "y2")
-    if a.ndim != b.ndim or (a.ndim == 2 and a.shape[1] != b.shape[1]):
-        raise DataError(f"dtw: sequences have different dimensions: {a.shape} and {b.shape}")
-    kwargs = {"inner_dist": "euclidean"}
-    if window is not None:
-        kwargs["window"] = int(window)
+    a, b, kwargs = _pair(y1, y2, window)
     if a.ndim == 1:
         _, paths = _dtw.warping_paths_fast(a, b, **kwargs)
     else:
@@ -106,13 +112,7 @@ def dtw_distance(y1: np.ndarray, y2: np.ndarray, window: int | None = None) -> f
     from dtaidistance import dtw as _dtw
     from dtaidistance import dtw_ndim as _dtw_ndim
 
-    a = _as_sequence(y1, "y1")
-    b = _as_sequence(y2, "y2")
-    if a.ndim != b.ndim or (a.ndim == 2 and a.shape[1] != b.shape[1]):
-        raise DataError(f"dtw: sequences have different dimensions: {a.shape} and {b.shape}")
-    kwargs = {"inner_dist": "euclidean"}
-    if window is not None:
-        kwargs["window"] = int(window)
+    a, b, kwargs = _pair(y1, y2, window)
     fn = _dtw.distance_fast if a.ndim == 1 else _dtw_ndim.distance_fast
     return float(fn(a, b, **kwargs))
 
