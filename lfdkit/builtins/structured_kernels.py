@@ -283,10 +283,15 @@ class GroupCompoundSymmetrySpec(_StructuredSpec):
 
 
 # --------------------------------------------------------------------------- ANOVA
-class AnovaSpec(ComponentSpec):
-    """ANOVA composition (6.75): prod_i (1 + k_i) - 1, every interaction order (or up to max_order)."""
+class AnovaSpec(_StructuredSpec):
+    """ANOVA composition (6.75): prod_i (1 + k_i) - 1, every interaction order (or up to max_order).
 
-    kind: ClassVar[str] = "kernel"
+    With ``order_variances`` each order n is weighted by its own learnt sigma_n^2 (additive GPs,
+    Duvenaud et al. 2011), so maximum likelihood can shift weight between the sum-like and the
+    product-like parts.
+    """
+
+    hyperparameters: ClassVar[tuple[str, ...]] = ("order_variances",)
     contract_example: ClassVar[dict[str, Any]] = {
         "type": "anova",
         "kernels": [{"type": "se", "active_dims": [0]},
@@ -297,12 +302,26 @@ class AnovaSpec(ComponentSpec):
     type: Literal["anova"] = "anova"
     kernels: list[Component("kernel")] = Field(min_length=1, description="the kernels combined")  # type: ignore[valid-type]
     max_order: PositiveInt | None = Field(None, description="highest interaction order kept (default: all)")
-    active_dims: list[int] | None = Field(None, description="input columns this kernel sees (default: all)")
+    order_variances: list[PositiveFloat] | None = Field(
+        None, description="initial weights of the interaction orders 1..q (q = max_order or the number of "
+                          "kernels), learnt; default: unweighted, exactly (6.75)")
+
+    @model_validator(mode="after")
+    def _check_orders(self) -> "AnovaSpec":
+        if self.order_variances is not None:
+            q = min(self.max_order or len(self.kernels), len(self.kernels))
+            if len(self.order_variances) != q:
+                raise ValueError(f"order_variances needs {q} values (one per interaction order 1..{q}), "
+                                 f"got {len(self.order_variances)}")
+        elif self.fixed or self.bounds:
+            raise ValueError("fixed/bounds name order_variances, which is only there when order_variances is given")
+        return self
 
     def build(self) -> Any:
         from lfdkit.gp.kernels.anova import Anova
 
-        return Anova([k.build() for k in self.kernels], max_order=self.max_order, active_dims=self.active_dims)
+        return Anova([k.build() for k in self.kernels], max_order=self.max_order,
+                     order_variances=self.order_variances, **self._common())
 
 
 # --------------------------------------------------------------------------- names

@@ -65,3 +65,63 @@ def test_anova_spec_nesting():
     s, inner = k.kernels
     np.testing.assert_allclose(k(X), (1 + s(X)) * (1 + inner(X)) - 1, rtol=1e-12)
     assert len(k.parameters()) == 2 + 1 + 2 + 2
+
+
+# ---------------------------------------------------------------- weighted orders (additive GPs)
+def _brute_weighted(ks, X, weights):
+    parts = [k(X) for k in ks]
+    out = np.zeros_like(parts[0])
+    for q, w in enumerate(weights, start=1):
+        for S in combinations(range(len(ks)), q):
+            out += w * np.prod([parts[i] for i in S], axis=0)
+    return out
+
+
+@pytest.mark.parametrize("order", [2, None])
+def test_weighted_anova_is_weighted_sum_over_subsets(order):
+    X = np.random.default_rng(4).standard_normal((8, 4))
+    ks = _kernels()
+    w = [0.3, 1.7, 0.05, 2.5][: order or 4]
+    a = Anova(ks, max_order=order, order_variances=w)
+    np.testing.assert_allclose(a(X), _brute_weighted(ks, X, w), rtol=1e-10)
+    np.testing.assert_allclose(a.diag(X), np.diag(_brute_weighted(ks, X, w)), rtol=1e-10)
+
+
+def test_weighted_anova_limits_are_sum_and_product():
+    X = np.random.default_rng(5).standard_normal((7, 4))
+    ks = _kernels()[:3]
+    tiny = 1e-300
+    np.testing.assert_allclose(Anova(ks, order_variances=[1.0, tiny, tiny])(X), Sum(ks)(X), rtol=1e-12)
+    np.testing.assert_allclose(Anova(ks, order_variances=[tiny, tiny, 1.0])(X), Product(ks)(X), rtol=1e-12)
+    np.testing.assert_allclose(Anova(ks, order_variances=[1.0, 1.0, 1.0])(X), Anova(ks)(X), rtol=1e-12)
+
+
+def test_elementary_symmetric_recursions_agree():
+    from lfdkit.gp.kernels.anova import elementary_symmetric, elementary_symmetric_dp
+    import torch
+
+    parts = [torch.rand(5, 5, dtype=torch.float64) for _ in range(4)]
+    for a, b in zip(elementary_symmetric(parts, 4), elementary_symmetric_dp(parts, 4)):
+        torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_weighted_anova_gradient_and_contract():
+    from lfdkit.testing.kernels import check_kernel
+
+    k = Anova(_kernels()[:3], order_variances=[0.5, 1.0, 2.0])
+    assert len(k.parameters()) == 1 + 2 + 2 + 2
+    check_kernel(k)
+
+
+def test_weighted_anova_spec_roundtrip_and_errors():
+    spec = {"type": "anova", "order_variances": [0.5, 1.0], "max_order": 2,
+            "bounds": {"order_variances": [1e-4, 10.0]},
+            "kernels": [{"type": "se", "active_dims": [0]}, {"type": "se", "active_dims": [1]},
+                        {"type": "se", "active_dims": [2]}]}
+    k = lfdkit.build("kernel", spec)
+    assert k.to_spec()["order_variances"] == [0.5, 1.0]
+    assert lfdkit.build("kernel", k.to_spec()).to_spec() == k.to_spec()
+    with pytest.raises(lfdkit.errors.SpecError, match="order_variances needs 2 values"):
+        lfdkit.build("kernel", {**spec, "order_variances": [1.0, 1.0, 1.0]})
+    with pytest.raises(lfdkit.errors.SpecError, match="only there when order_variances"):
+        lfdkit.build("kernel", {k: v for k, v in spec.items() if k != "order_variances"})
