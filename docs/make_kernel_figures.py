@@ -313,7 +313,12 @@ def letters_figures(run: Path) -> None:
     plot_training_covariance(policy, OUT / "letters_covariance.png", dpi=DPI)
     plot_letters(policy, OUT / "letters_policy.png", dpi=DPI)
     task = lfdkit.load_task(Path(__file__).resolve().parents[1] / "tasks" / "letters.yaml")
-    scores = plot_generalisation(task.policy.to_mapping(), load_letters(), OUT / "letters_generalisation.png", dpi=DPI)
+    data = load_letters()
+    if task.align is not None:  # as the task: the demonstrations aligned before learning
+        from lfdkit.data.demonstration import Dataset
+
+        data = Dataset(task.align.build().align(list(data), channels=list(task.outputs)))
+    scores = plot_generalisation(task.policy.to_mapping(), data, OUT / "letters_generalisation.png", dpi=DPI)
     print("letters generalisation (letter C, size 4):", scores)
 
 

@@ -12,13 +12,20 @@
 # origin) to a height of size x 8 mm (lfdkit/data/letters.py); replicate k of a letter is LASA
 # demonstration k at every size.
 #
+# Alignment: as in the thesis ("the dataset, after aligning temporally the trajectories"), every
+# demonstration is warped by DTW on its task completion index (the fraction of its path length
+# travelled, which does not depend on the letter or the size) onto the demonstration of median
+# duration, 200 phases each; test demonstrations are aligned the same way.
+#
 # Evaluation: 50/50 random split (10 test demonstrations per size), R2 on every sample of the
 # test demonstrations, for {product, sum, ANOVA} x {SE, Matern 5/2} on the phase (Table 6.2);
 # k_Z is the cosine kernel (6.68) on the sizes warped to [0, 1] and k_K compound symmetry (6.69).
-# The task's own policy is ANOVA + Matern 5/2; the variants are the other five designs.
+# The task's own policy is ANOVA + Matern 5/2; the variants are the other five designs, and
+# ANOVA with a learnt weight per interaction order (order_variances, additive GPs), which can
+# reach the product as a limit.
 # Named splits refit the task's policy: interpolation (train sizes 3, 5; test size 4) and
 # extrapolation (train sizes 5, 6; test size 4), thesis figure 6.34 b-c.
-# Measured (seed 0) in docs/kernels.md. 9 fits with 4 restarts each: about 5 min on 2 cores; on a
+# Measured (seed 0) in docs/kernels.md. 11 fits with 4 restarts each: about 7 min on 2 cores; on a
 # busy machine run it with OMP_NUM_THREADS=1 (torch's 2 threads were ~80x slower under contention).
 name: letters
 description: learning to write, letters x sizes, product / sum / ANOVA kernels (thesis 6.6.2)
@@ -33,6 +40,11 @@ inputs:
   - {name: size, type: integer}
   - {name: letter, type: categorical, levels: [C, G, N, S]}
 outputs: [x, y]
+align:
+  type: dtw
+  distance: tci
+  reference: median_duration
+  n_samples: 200
 resample: 25              # 25 samples of each training demonstration (as thesis 6.6.2): N = 25 x demos
 policy:
   type: gp
@@ -87,6 +99,18 @@ evaluate:
             - {type: compound_symmetry, shared_variance: 0.1, category_variance: 1.0, active_dims: [letter]}
     sum_matern:
       policy: {type: gp, noise: 0.001, restarts: 4, kernel: {type: sum, kernels: *matern_parts}}
+    anova_weighted_se:
+      policy:
+        type: gp
+        noise: 0.001
+        restarts: 4
+        kernel: {type: anova, order_variances: [1.0, 1.0, 1.0], kernels: *se_parts}
+    anova_weighted_matern:
+      policy:
+        type: gp
+        noise: 0.001
+        restarts: 4
+        kernel: {type: anova, order_variances: [1.0, 1.0, 1.0], kernels: *matern_parts}
   splits:
     interpolation: {train: {size: [3, 5]}, test: {size: [4]}}
     extrapolation: {train: {size: [5, 6]}, test: {size: [4]}}

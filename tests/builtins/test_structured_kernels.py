@@ -73,7 +73,9 @@ def test_letters_task_file_and_a_small_fit():
 
     task = lfdkit.load_task(Path(__file__).resolve().parents[2] / "tasks" / "letters.yaml")
     assert [v.name for v in task.inputs] == ["phase", "size", "letter"]
-    assert set(task.evaluate.variants) == {"anova_se", "product_se", "sum_se", "product_matern", "sum_matern"}
+    assert set(task.evaluate.variants) == {"anova_se", "product_se", "sum_se", "product_matern", "sum_matern",
+                                          "anova_weighted_se", "anova_weighted_matern"}
+    assert task.align is not None and task.align.distance == "tci"
     for spec in [task.policy] + [v.policy for v in task.evaluate.variants.values()]:
         spec.build()
     data = load_letters(letters=["C", "S"], sizes=[3, 4, 5], demos=[0, 1, 2])
