@@ -31,7 +31,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import Component, ComponentSpec
-from lfdkit.spec.types import FiniteFloat, NonNegativeFloat, PositiveFloat, PositiveInt
+from lfdkit.spec.types import FiniteFloat, NonNegativeFloat, PositiveFloat, PositiveInt, level_text
 
 Lengthscale = PositiveFloat | list[PositiveFloat]
 #: Columns of an ``se3`` input variable: axis-angle (3) then translation (3).
@@ -337,6 +337,20 @@ def _variables(inputs: Sequence[Any]) -> list[dict[str, Any]]:
     return out
 
 
+class OutOfScopeName(str):
+    """An input name in a nested ``active_dims`` that its enclosing kernel does not see (left in
+    place by ``resolve_input_names(strict=False)`` for validation to report with its position)."""
+
+    def __new__(cls, name: str, scope: Sequence[Any]) -> "OutOfScopeName":
+        obj = super().__new__(cls, name)
+        obj.scope = list(scope)
+        return obj
+
+    @property
+    def problem(self) -> str:
+        return f"is not among the columns of the enclosing kernel ({', '.join(map(str, self.scope))})"
+
+
 def resolve_input_names(mapping: Any, inputs: Sequence[Any], strict: bool = True) -> Any:
     """A copy of a (raw) kernel or policy mapping with input names in ``active_dims`` replaced by
     column numbers.
@@ -363,32 +377,59 @@ def resolve_input_names(mapping: Any, inputs: Sequence[Any], strict: bool = True
             by_column[c] = v
         start += width
 
-    def cols(x: Any) -> list[Any]:
+    def absolute(x: Any, scope: list[int] | None) -> list[Any]:
+        """Absolute task columns of one ``active_dims`` entry (a name or a column of ``scope``)."""
         if isinstance(x, str):
             if x not in index:
                 if not strict:
                     return [x]
                 raise ValueError(f"active_dims: {x!r} is not a task input; inputs are {', '.join(index) or 'none'}")
             return index[x]
+        if scope is not None and isinstance(x, int) and not isinstance(x, bool) and 0 <= x < len(scope):
+            return [scope[x]]
         return [x]
 
-    def walk(obj: Any) -> Any:
+    def relative(col: Any, scope: list[int] | None, name: Any) -> Any:
+        """``col`` (absolute) as an index into the enclosing kernel's columns ``scope``."""
+        if scope is None or not isinstance(col, int):
+            return col
+        if col not in scope:
+            seen = [c for c in index if set(index[c]) <= set(scope)]
+            if not strict:
+                return OutOfScopeName(name, seen or scope)
+            raise ValueError(f"active_dims: {name!r} {OutOfScopeName(name, seen or scope).problem}")
+        return scope.index(col)
+
+    def walk(obj: Any, scope: list[int] | None) -> Any:
+        # ``scope``: the absolute task columns a kernel at this level sees (None: all of them).
+        # A child's active_dims index its parent's selected columns, so names are resolved to
+        # absolute columns and then made relative to the enclosing kernel's.
         if isinstance(obj, list):
-            return [walk(x) for x in obj]
+            return [walk(x, scope) for x in obj]
         if not isinstance(obj, Mapping):
             return obj
-        out = {k: walk(v) for k, v in obj.items()}
-        dims = out.get("active_dims")
+        dims = obj.get("active_dims")
+        inner = scope
+        out = dict(obj)
         if isinstance(dims, list):
-            out["active_dims"] = [c for x in dims for c in cols(x)]
+            resolved: list[Any] = []
+            absolute_cols: list[Any] = []
+            for x in dims:
+                cols = absolute(x, scope if not isinstance(x, str) else None)
+                absolute_cols += cols
+                resolved += [relative(c, scope, x) if isinstance(x, str) else
+                             (x if scope is not None else c) for c in cols]
+            out["active_dims"] = resolved
+            if all(isinstance(c, int) for c in absolute_cols):
+                inner = list(absolute_cols)
             if (out.get("type") == "compound_symmetry" and out.get("levels") is None
-                    and len(out["active_dims"]) == 1 and out["active_dims"][0] in by_column):
-                levels = by_column[out["active_dims"][0]].get("levels")
+                    and len(absolute_cols) == 1 and absolute_cols[0] in by_column):
+                levels = by_column[absolute_cols[0]].get("levels")
                 if levels:
-                    out["levels"] = list(levels)
-        return out
+                    out["levels"] = [level_text(v) for v in levels]
+        return {k: (v if k == "active_dims" else walk(v, inner)) for k, v in out.items()}
 
-    return walk(mapping)
+    return walk(mapping, None)
 
 
 @hookimpl

@@ -10,10 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
 from lfdkit.spec.base import Component
-from lfdkit.spec.types import PositiveInt, UnitFloat
+from lfdkit.spec.types import PositiveInt, UnitFloat, level_text
 
 
 class _Strict(BaseModel):
@@ -28,8 +28,14 @@ class VariableSpec(_Strict):
         "real", description="variable type; decides which kernels make sense on it"
     )
     levels: list[str] | None = Field(
-        None, description="categorical only: the categories, in the order used as codes 0, 1, ..."
+        None, description="categorical only: the categories, in the order used as codes 0, 1, ... "
+                          "(numbers are read as their text: [1, 2] means ['1', '2'])"
     )
+
+    @field_validator("levels", mode="before")
+    @classmethod
+    def _numbers_as_text(cls, value: Any) -> Any:
+        return [level_text(v) for v in value] if isinstance(value, list) else value
 
 
 AttrValue = str | int | float
@@ -201,4 +207,11 @@ class TaskSpec(_Strict):
             problems.append((("outputs",), "output names must be unique"))
         if self.evaluate.protocol == "train_test" and self.evaluate.test is not None and not self.evaluate.test:
             problems.append((("evaluate", "test"), "empty list of test demonstrations"))
+        if not problems:
+            from lfdkit.spec.kernelcheck import kernel_problems
+
+            problems += kernel_problems(self.policy, self.inputs)
+            for name, variant in self.evaluate.variants.items():
+                if variant.policy is not None:
+                    problems += kernel_problems(variant.policy, self.inputs, ("evaluate", "variants", name, "policy"))
         return problems

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import Field
 
@@ -18,3 +18,17 @@ UnitFloat = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)
 PositiveInt = Annotated[int, Field(strict=True, gt=0)]
 #: An integer >= 0.
 NonNegativeInt = Annotated[int, Field(strict=True, ge=0)]
+
+
+def level_text(value: Any) -> Any:
+    """A categorical level as written in a task file, as text: ``1 -> "1"``, ``2.0 -> "2"``.
+
+    Other values (strings, booleans, mappings) are returned unchanged for validation to judge.
+    """
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    if isinstance(value, (int, float)):
+        return str(value)
+    return value

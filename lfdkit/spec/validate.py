@@ -37,6 +37,10 @@ def _message(err: dict[str, Any]) -> str:
             return f"missing 'type' of this {kind}; installed {kind} types: {', '.join(names)}"
         return unknown_type_message(kind, value["type"], names)
     if etype == "int_parsing" and isinstance(value, str) and "active_dims" in [str(x) for x in err["loc"]]:
+        from lfdkit.builtins.structured_kernels import OutOfScopeName
+
+        if isinstance(value, OutOfScopeName):
+            return f"{str(value)!r} {value.problem}: a nested kernel's active_dims index its parent's columns"
         return f"{value!r} is neither a column number nor the name of a task input (see 'inputs')"
     if etype == "extra_forbidden":
         return "unknown key"

@@ -133,3 +133,72 @@ def test_exponent_without_dot_is_a_number(tmp_path: Path) -> None:
     path = tmp_path / "exp.yaml"
     path.write_text(VALID_TASK.replace("noise: 0.01", "noise: 1e-3"))
     assert load_task_file(path).policy.noise == 1e-3
+
+
+MIXED_TASK = """\
+name: mixed
+demonstrations: {type: files, paths: [demos/*.npz]}
+inputs:
+  - {name: phase}
+  - {name: size, type: integer}
+  - {name: letter, type: categorical, levels: [C, G, N]}
+outputs: [y]
+policy:
+  type: gp
+  kernel: KERNEL
+evaluate: {protocol: none}
+"""
+
+
+@pytest.mark.parametrize("kernel, message", [
+    ("{type: se, active_dims: [7]}", "active_dims [7] out of range for inputs with 3 columns"),
+    ("{type: se, lengthscale: [1.0, 2.0], active_dims: [phase]}", "SE has 2 lengthscales but the inputs have 1 columns"),
+    ("{type: se3, active_dims: [phase]}", "se3 needs 6 columns"),
+    ("{type: compound_symmetry, levels: 2, active_dims: [letter]}", "category codes must be integers in 0..1"),
+])
+def test_kernel_that_does_not_fit_the_inputs(tmp_path: Path, kernel: str, message: str) -> None:
+    (msg,) = problems_of(tmp_path, MIXED_TASK.replace("KERNEL", kernel))
+    assert ":10:11: policy.kernel: this kernel does not fit the task's inputs [phase (real), size (integer), " \
+           "letter (categorical)], 3 design column(s)" in msg
+    assert message in msg
+
+
+def test_kernel_check_covers_variants(tmp_path: Path) -> None:
+    text = MIXED_TASK.replace("KERNEL", "{type: se, active_dims: [phase]}").replace(
+        "evaluate: {protocol: none}",
+        "evaluate:\n  protocol: none\n  variants:\n    bad: {policy: {type: gp, kernel: {type: se, active_dims: [3]}}}")
+    (msg,) = problems_of(tmp_path, text)
+    assert "evaluate.variants.bad.policy.kernel: this kernel does not fit" in msg
+
+
+def test_nested_names_are_relative_to_the_enclosing_kernel(tmp_path: Path) -> None:
+    kernel = ("{type: product, kernels: [{type: se, active_dims: [phase]}, {type: sum, active_dims: [size, letter], "
+              "kernels: [{type: integer, kernel: {type: se}, active_dims: [size]}, "
+              "{type: compound_symmetry, active_dims: [letter]}]}]}")
+    path = tmp_path / "nested.yaml"
+    path.write_text(MIXED_TASK.replace("KERNEL", kernel))
+    k = load_task_file(path).policy.kernel.build()
+    inner = k.kernels[1]
+    assert inner.active_dims == [1, 2]
+    assert [c.active_dims for c in inner.kernels] == [[0], [1]]
+    assert inner.kernels[1].levels == 3  # levels found through the nesting
+    import numpy as np
+
+    X = np.array([[0.2, 3.0, 0.0], [0.7, 4.0, 2.0], [0.5, 3.0, 2.0]])
+    Xi = X[:, [1, 2]]  # what the inner sum sees
+    ref = k.kernels[0](X) * (inner.kernels[0](Xi) + inner.kernels[1](Xi))
+    np.testing.assert_allclose(k(X), ref, rtol=1e-12)
+    bad = kernel.replace("{type: integer, kernel: {type: se}, active_dims: [size]}",
+                         "{type: se, active_dims: [phase]}")
+    (msg,) = problems_of(tmp_path, MIXED_TASK.replace("KERNEL", bad))
+    assert "'phase' is not among the columns of the enclosing kernel (size, letter)" in msg
+
+
+def test_numeric_levels_are_read_as_text(tmp_path: Path) -> None:
+    path = tmp_path / "levels.yaml"
+    path.write_text(MIXED_TASK.replace("levels: [C, G, N]", "levels: [1, 2, 3.0]")
+                    .replace("KERNEL", "{type: compound_symmetry, active_dims: [letter]}"))
+    task = load_task_file(path)
+    assert task.inputs[2].levels == ["1", "2", "3"]
+    assert task.policy.kernel.levels == ["1", "2", "3"]
+    assert task.policy.kernel.build().levels == 3
