@@ -30,7 +30,8 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lfdkit import hookimpl
-from lfdkit.spec.base import Component, ComponentSpec
+from lfdkit.builtins.kernels import _KernelSpec
+from lfdkit.spec.base import Component
 from lfdkit.spec.types import FiniteFloat, NonNegativeFloat, PositiveFloat, PositiveInt, level_text
 
 Lengthscale = PositiveFloat | list[PositiveFloat]
@@ -39,32 +40,8 @@ POSE_COLUMNS = 6
 Rho = tuple[NonNegativeFloat, NonNegativeFloat]
 
 
-class _StructuredSpec(ComponentSpec):
-    kind: ClassVar[str] = "kernel"
-    #: names of the hyperparameters (for ``fixed`` / ``bounds`` validation)
-    hyperparameters: ClassVar[tuple[str, ...]] = ()
-
-    active_dims: list[int] | None = Field(None, description="input columns this kernel sees (default: all)")
-    fixed: list[str] = Field(default_factory=list, description="hyperparameters that are not optimised")
-    bounds: dict[str, tuple[PositiveFloat, PositiveFloat]] = Field(
-        default_factory=dict, description="hyperparameter -> [lower, upper] bounds on the positive value"
-    )
-
-    @model_validator(mode="after")
-    def _check_common(self) -> "_StructuredSpec":
-        known = set(self.hyperparameters)
-        for name in list(self.fixed) + list(self.bounds):
-            if name not in known:
-                raise ValueError(f"unknown hyperparameter {name!r}; this kernel has {', '.join(sorted(known)) or 'none'}")
-        for name, (lo, hi) in self.bounds.items():
-            if not lo < hi:
-                raise ValueError(f"bounds of {name!r}: lower {lo} must be below upper {hi}")
-        if self.active_dims is not None and any(i < 0 for i in self.active_dims):
-            raise ValueError("active_dims must be column indices >= 0")
-        return self
-
-    def _common(self) -> dict[str, Any]:
-        return {"active_dims": self.active_dims, "fixed": self.fixed, "bounds": self.bounds}
+#: Same common fields (active_dims, fixed, bounds, priors) and checks as the real kernels.
+_StructuredSpec = _KernelSpec
 
 
 def _check_rho(rho: tuple[float, float]) -> tuple[float, float]:

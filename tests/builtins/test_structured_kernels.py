@@ -91,3 +91,20 @@ def test_letters_task_file_and_a_small_fit():
     assert policy.fit_info["n_unique"] == 15 * 6
     assert r2(Yt, policy.predict(Xt).mean) > 0.9
     assert np.isfinite(policy.log_marginal_likelihood())
+
+
+@pytest.mark.parametrize("spec", [
+    {"type": "se3", "priors": {"lengthscale": {"type": "lognormal", "loc": 0.0, "scale": 1.0}}},
+    {"type": "cosine", "priors": {"beta": {"type": "gamma", "concentration": 2.0, "rate": 1.0}}},
+    {"type": "compound_symmetry", "levels": 3, "priors": {"category_variance": {"type": "halfnormal", "scale": 1.0}}},
+])
+def test_structured_kernels_take_priors_and_round_trip(spec):
+    import torch
+
+    k = lfdkit.build("kernel", spec)
+    (name, prior), = spec["priors"].items()
+    assert k.to_spec()["priors"] == {name: prior}
+    assert lfdkit.build("kernel", k.to_spec()).to_spec() == k.to_spec()
+    assert torch.isfinite(k._params[name].log_prior())
+    with pytest.raises(lfdkit.errors.SpecError, match="unknown hyperparameter 'nope'"):
+        lfdkit.build("kernel", {**spec, "priors": {"nope": prior}})
