@@ -29,7 +29,14 @@ from lfdkit.errors import NotPositiveDefiniteError
 from lfdkit.gp.kernels.base import Kernel, as_tensor, pd_hints
 from lfdkit.gp.linalg import cho_solve, logdet_from_cholesky, safe_cholesky, tri_solve
 from lfdkit.gp.params import DTYPE, Parameter
-from lfdkit.gp.replication import Reduced, Replicates, find_replicates, identity_reduced, reduce
+from lfdkit.gp.replication import (
+    Reduced,
+    Replicates,
+    find_replicates,
+    identity_reduced,
+    reduce,
+    split_zero_noise,
+)
 
 LOG_2PI = math.log(2.0 * math.pi)
 
@@ -48,6 +55,8 @@ def _factor(K: torch.Tensor, what: str, kernel: Kernel) -> torch.Tensor:
 def _reduce(
     X: torch.Tensor, y: torch.Tensor, noise: torch.Tensor, replicates: Replicates | None
 ) -> tuple[torch.Tensor, Reduced]:
+    if replicates is not None:
+        replicates = split_zero_noise(replicates, noise)  # a replicated zero noise: exactly as the full path
     if replicates is None:
         return X, identity_reduced(y, noise)
     return torch.as_tensor(replicates.unique, dtype=DTYPE), reduce(y, noise, replicates)
@@ -68,7 +77,8 @@ def log_marginal_likelihood(
         kernel: the covariance function.
         X: (N, d) training inputs.
         y: (N,) training targets (zero prior mean; centre them first).
-        noise: (N,) per-sample noise variances r_i > 0 (differentiable tensor).
+        noise: (N,) per-sample noise variances r_i >= 0 (differentiable tensor); a zero (an exactly
+            observed value) needs a positive definite K at those inputs.
         replicates: grouping of X from :func:`find_replicates`, or ``None`` for the O(N^3) path.
         grad: how the gradient is formed. ``"trace"`` (default): thesis (3.62),
             dL/dtheta = 1/2 tr((alpha alpha^T - Ky^-1) dKy/dtheta) (plus the terms of the

@@ -16,6 +16,12 @@ and then, by the Woodbury identities (6.108)-(6.109) (thesis 6.110-6.112),
 The posterior is that of a GP on (x̂, ŷ) with noise variances W^-1. With r_ij = r(x̂_i)
 constant over the replicates (input-dependent noise), W^-1 = A_n^-1 R_n as in (6.110)-(6.111);
 the weighted form above also covers replicates with different noise variances.
+
+Zero noise variances (allowed: a per-sample ``noise_var`` of 0 without a homoscedastic term marks
+an exactly observed value) make the weights 1/r_ij infinite. A single sample (a_i = 1) is reduced
+to itself exactly (ŷ_i = y_i, W_i^-1 = r_i, no scatter, c_i = 0), whatever its noise; a replicated
+group with a zero noise is split into its single samples by :func:`split_zero_noise`, so that it
+enters the computation as in the full path and the result equals the full one.
 """
 
 from __future__ import annotations
@@ -83,16 +89,56 @@ class Reduced:
 def reduce(y: torch.Tensor, noise: torch.Tensor, rep: Replicates) -> Reduced:
     """Reduce observations y (N,) with noise variances ``noise`` (N,) to the unique inputs.
 
-    Differentiable in ``noise`` (and ``y``); O(N).
+    The noise must be > 0 in every group of a_i >= 2 replicates (see :func:`split_zero_noise`);
+    a single sample is kept as it is (any noise >= 0). Differentiable in ``noise`` (and ``y``); O(N).
     """
     inv = torch.as_tensor(rep.inverse)
-    prec = 1.0 / noise
+    single_u = torch.as_tensor(rep.counts == 1)  # (n,)
+    single = single_u[inv]  # (N,)
+    # a single sample is its own average: weight 1 in place of 1/r_i, so that a zero noise gives
+    # no 0/0 (nor a NaN gradient through the branch torch.where does not take)
+    r = torch.where(single, torch.ones_like(noise), noise)
+    prec = 1.0 / r
     W = torch.zeros(rep.n, dtype=y.dtype).index_add(0, inv, prec)
     ybar = torch.zeros(rep.n, dtype=y.dtype).index_add(0, inv, y * prec) / W
     resid = y - ybar[inv]
     scatter = (resid * resid * prec).sum()
-    const = torch.log(W).sum() + torch.log(noise).sum()
-    return Reduced(y=ybar, noise=1.0 / W, scatter=scatter, const=const)
+    const = torch.log(W).sum() + torch.log(r).sum()  # 0 from the single samples
+    noise_single = torch.zeros(rep.n, dtype=y.dtype).index_add(0, inv, torch.where(single, noise, torch.zeros_like(noise)))
+    return Reduced(y=ybar, noise=torch.where(single_u, noise_single, 1.0 / W), scatter=scatter, const=const)
+
+
+def split_zero_noise(rep: Replicates, noise: torch.Tensor | np.ndarray) -> Replicates | None:
+    """``rep`` with each group of replicates that has a zero noise variance split into single samples.
+
+    Such a group cannot be reduced (its weights 1/r_ij are infinite); as single samples it enters
+    :func:`reduce` exactly as in the full computation, the other groups stay reduced (``unique``
+    then repeats the input of a split group). Returns ``rep`` itself when no group needs it and
+    ``None`` when every sample ends up alone (use the full path).
+
+    Args:
+        rep: the grouping of the N samples.
+        noise: (N,) noise variances r_ij >= 0.
+    """
+    zero = np.asarray(torch.as_tensor(noise).detach().numpy() <= 0.0).reshape(-1)
+    if not zero.any():
+        return rep
+    bad = np.zeros(rep.n, dtype=bool)
+    bad[rep.inverse[zero]] = True
+    bad &= rep.counts >= 2
+    if not bad.any():
+        return rep
+    keep = np.flatnonzero(~bad)
+    if keep.size == 0 or np.all(rep.counts[keep] == 1):
+        return None
+    new_id = np.full(rep.n, -1, dtype=np.int64)
+    new_id[keep] = np.arange(keep.size)
+    inverse = new_id[rep.inverse]
+    alone = np.flatnonzero(bad[rep.inverse])  # samples of the split groups, in their order
+    inverse[alone] = keep.size + np.arange(alone.size)
+    unique = np.concatenate([rep.unique[keep], rep.unique[rep.inverse[alone]]])
+    counts = np.concatenate([rep.counts[keep], np.ones(alone.size, dtype=np.int64)])
+    return Replicates(unique=unique, inverse=inverse, counts=counts)
 
 
 def identity_reduced(y: torch.Tensor, noise: torch.Tensor) -> Reduced:

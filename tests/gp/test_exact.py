@@ -133,3 +133,46 @@ def test_trace_gradient_equals_autograd_through_cholesky(replication):
         out.append((float(v.detach()), torch.stack([x.reshape(()) for x in g]).numpy()))
     assert out[0][0] == pytest.approx(out[1][0], rel=1e-13)
     np.testing.assert_allclose(out[0][1], out[1][1], rtol=1e-9)
+
+
+@pytest.mark.parametrize("where", ["replicated", "single", "all_replicated"])
+def test_zero_per_sample_noise_replicated_equals_full(where):
+    """noise_var >= 0 without a homoscedastic noise: a zero (an exactly observed value) in a group
+    of replicates or at a single input gives the full path's LML, gradient and posterior, not NaN."""
+    from lfdkit.gp.replication import find_replicates
+
+    Xr, yr = _replicated_data(seed=11)
+    rep = find_replicates(Xr)
+    counts = rep.counts[rep.inverse]
+    nv = np.random.default_rng(2).uniform(0.01, 0.3, Xr.shape[0])
+    if where == "replicated":
+        nv[np.flatnonzero(counts >= 2)[:2]] = 0.0  # one zero in each of (up to) two groups
+    elif where == "single":
+        nv[np.flatnonzero(counts == 1)[0]] = 0.0
+    else:  # a zero in every group: the replicated path becomes the full one
+        nv[np.unique(rep.inverse, return_index=True)[1]] = 0.0
+    out = {}
+    for mode in ("auto", "off"):
+        gp = ExactGP(Matern(2.5, 1.2, 1.5), noise=None, replication=mode)
+        gp.set_data(Xr, yr, noise_var=nv)
+        val = gp.log_marginal_likelihood()
+        grad = torch.autograd.grad(val, [p.raw for p in gp.parameters()])
+        pred = gp.predict(np.linspace(-1, 11, 40)[:, None], full_cov=True)
+        out[mode] = (float(val.detach()), torch.cat([g.reshape(-1) for g in grad]).numpy(), pred)
+        assert (gp.replicates is not None) == (mode == "auto")
+    (la, ga, pa), (lo, go, po) = out["auto"], out["off"]
+    assert np.isfinite(la) and np.all(np.isfinite(ga)) and np.all(np.isfinite(pa.mean))
+    assert abs(la - lo) <= 1e-9 * abs(lo)
+    np.testing.assert_allclose(ga, go, rtol=1e-7)
+    np.testing.assert_allclose(pa.mean, po.mean, rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(pa.cov, po.cov, rtol=1e-6, atol=1e-10)
+    # only the groups with a zero are split; the others stay reduced
+    from lfdkit.gp.replication import split_zero_noise
+
+    split = split_zero_noise(rep, torch.as_tensor(nv))
+    if where == "all_replicated":
+        assert split is None
+    else:
+        n_split = int(rep.counts[np.unique(rep.inverse[nv == 0])].sum()) if where == "replicated" else 0
+        assert split is not None and split.n == rep.n - (2 if where == "replicated" else 0) + n_split
+        np.testing.assert_array_equal(split.unique[split.inverse], Xr)
