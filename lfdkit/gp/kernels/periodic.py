@@ -1,11 +1,15 @@
-"""Periodic kernel, thesis (3.46) (scikit-learn's ``ExpSineSquared`` times a variance).
+"""Periodic kernel, thesis (3.46), with one sine per input column.
 
     k(x, x') = variance * exp(-2 sum_d sin^2(pi (x_d - x'_d) / period) / lengthscale^2)
+             = variance * prod_d exp(-2 sin^2(pi (x_d - x'_d) / period) / lengthscale^2)
 
-The sum runs over the active input columns, i.e. a product of one-dimensional periodic kernels
-(as GPyTorch's ``PeriodicKernel``): positive semi-definite in any dimension. (Using the
-Euclidean distance |x - x'| instead, as scikit-learn's ExpSineSquared does, is not PSD for
-d > 1; in one dimension both agree.)
+with x, x' of shape (d,) on the active columns and one ``period`` and ``lengthscale`` shared by
+all of them. For one input column (d = 1, the phase) this is exactly the form of thesis (3.46),
+``exp(-2 sin^2(pi |x - x'| / p) / l^2)`` (MacKay 1998; Rasmussen and Williams (4.31) with period
+2 pi; scikit-learn's ``ExpSineSquared`` times a variance). For d > 1 it is *not* that form with
+the Euclidean distance |x - x'| inside the sine: it is the product of one-dimensional periodic
+kernels, one per column (as GPyTorch's ``PeriodicKernel``), hence positive semi-definite in any
+dimension, whereas the Euclidean-distance form is not PSD for d > 1.
 """
 
 from __future__ import annotations
@@ -20,7 +24,9 @@ from lfdkit.gp.params import Parameter
 
 
 class Periodic(Kernel):
-    """Periodic kernel.
+    """Periodic kernel ``variance * exp(-2 sum_d sin^2(pi (x_d - x'_d) / period) / lengthscale^2)``,
+    the sum over the active columns: thesis (3.46) for one column, the product of the
+    one-dimensional kernels (3.46) for several (see the module docstring).
 
     Args:
         lengthscale: positive scalar (dimensionless: relative to the sine).
