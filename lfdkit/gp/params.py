@@ -27,6 +27,10 @@ TRANSFORMS = ("exp", "softplus")
 #: Default box on positive values, as scikit-learn's ``(1e-5, 1e5)``.
 DEFAULT_BOUNDS: tuple[float, float] = (1e-5, 1e5)
 
+#: Relative slack of the initial-value check against the bounds: a value saved at a bound goes
+#: through ``transform(inverse(bound))`` and may come back a few ulps outside it.
+BOUNDS_RTOL = 1e-9
+
 
 class Prior(Protocol):
     """Anything with a log density on the positive value."""
@@ -59,6 +63,14 @@ class Parameter:
         bounds: ``(lower, upper)`` on the positive value; ``None`` for :data:`DEFAULT_BOUNDS`.
         fixed: if true, never optimised.
         prior: optional object with ``log_prob(value)`` (see module docstring).
+        name: the hyperparameter's name, for error messages.
+
+    Raises:
+        ValueError: a value that is not finite and positive, bounds that are not
+            ``0 <= lower < upper``, or an initial value outside the bounds (checked with a
+            relative slack of :data:`BOUNDS_RTOL`); the message names the parameter, the value
+            and the bounds. An optimiser starting outside its box would silently move the value,
+            and a non-optimised one would keep a value its bounds rule out.
     """
 
     def __init__(
@@ -69,17 +81,24 @@ class Parameter:
         bounds: tuple[float, float] | None = None,
         fixed: bool = False,
         prior: Prior | None = None,
+        name: str | None = None,
     ):
+        what = "hyperparameter" if name is None else f"hyperparameter {name!r}"
         if transform not in TRANSFORMS:
             raise ValueError(f"unknown transform {transform!r}; use one of {TRANSFORMS}")
         v = np.asarray(value, dtype=np.float64)
         if v.ndim > 1:
             raise ValueError("a Parameter is a scalar or a vector")
         if not np.all(np.isfinite(v)) or np.any(v <= 0):
-            raise ValueError(f"a positive hyperparameter needs finite values > 0, got {value!r}")
+            raise ValueError(f"{what} needs finite values > 0, got {value!r}")
         lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS
         if not (0 <= lo < hi):
-            raise ValueError(f"bounds must satisfy 0 <= lower < upper, got {bounds!r}")
+            raise ValueError(f"bounds of {what} must satisfy 0 <= lower < upper, got {bounds!r}")
+        outside = (v < lo * (1 - BOUNDS_RTOL)) | (v > hi * (1 + BOUNDS_RTOL))
+        if np.any(outside):
+            bad = v.tolist() if v.ndim == 0 else [float(x) for x in v[outside]]
+            raise ValueError(f"{what}: initial value {bad} lies outside its bounds [{lo:g}, {hi:g}]; "
+                             f"give a value inside them or widen the bounds")
         self.transform = transform
         self.bounds = (float(lo), float(hi))
         self.fixed = bool(fixed)

@@ -90,9 +90,9 @@ def test_weighted_anova_is_weighted_sum_over_subsets(order):
 def test_weighted_anova_limits_are_sum_and_product():
     X = np.random.default_rng(5).standard_normal((7, 4))
     ks = _kernels()[:3]
-    tiny = 1e-300
-    np.testing.assert_allclose(Anova(ks, order_variances=[1.0, tiny, tiny])(X), Sum(ks)(X), rtol=1e-12)
-    np.testing.assert_allclose(Anova(ks, order_variances=[tiny, tiny, 1.0])(X), Product(ks)(X), rtol=1e-12)
+    tiny, free = 1e-300, {"bounds": {"order_variances": (0.0, 1e5)}}  # below the default lower bound 1e-5
+    np.testing.assert_allclose(Anova(ks, order_variances=[1.0, tiny, tiny], **free)(X), Sum(ks)(X), rtol=1e-12)
+    np.testing.assert_allclose(Anova(ks, order_variances=[tiny, tiny, 1.0], **free)(X), Product(ks)(X), rtol=1e-12)
     np.testing.assert_allclose(Anova(ks, order_variances=[1.0, 1.0, 1.0])(X), Anova(ks)(X), rtol=1e-12)
 
 

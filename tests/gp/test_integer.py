@@ -62,6 +62,16 @@ def test_cosine_kernel():
     assert Cosine().beta.bounds == (1e-5, np.pi)
 
 
+@pytest.mark.parametrize("beta", [4.0, [1.0, 3.5]])
+def test_cosine_beta_outside_its_default_bound_is_rejected(beta):
+    with pytest.raises(ValueError, match=r"cosine kernel: hyperparameter 'beta': initial value .* \[1e-05, 3.14159\]"):
+        Cosine(beta=beta)
+    with pytest.raises(ValueError, match="'beta'"):
+        lfdkit.build("kernel", {"type": "cosine", "beta": beta})
+    assert Cosine(beta=np.pi).beta.tolist() == pytest.approx(np.pi)  # the bound itself is allowed
+    assert Cosine(beta=4.0, bounds={"beta": (1e-5, 5.0)}).beta.tolist() == pytest.approx(4.0)
+
+
 def test_specs_build_and_round_trip():
     spec = {"type": "integer", "warp": {"type": "piecewise_linear", "knots": [2, 3, 4], "increments": [1.0, 2.0]},
             "kernel": {"type": "matern", "nu": 2.5, "lengthscale": 2.0}, "fixed": ["increments"], "active_dims": [1]}

@@ -11,6 +11,7 @@ import lfdkit
 from lfdkit.gp.kernels.se3 import (PD_LENGTHSCALE_LIMIT, NotPositiveDefiniteWarning, SE3Dot, SE3Stationary,
                                    pd_hints, so3_spectrum)
 from lfdkit.lie.so3 import random_rotations
+from lfdkit.testing.kernels import check_kernel
 
 
 def _poses(n, seed):
@@ -23,10 +24,10 @@ def _poses(n, seed):
 def test_se_form_is_6_33():
     R1, v1, s1 = _poses(15, 0)
     R2, v2, s2 = _poses(11, 1)
-    k = SE3Stationary(lengthscale=0.25, variance=1.7, rho=(0.3, 0.7))
+    k = SE3Stationary(lengthscale=0.2, variance=1.7, rho=(0.3, 0.7))  # PD bound 0.4 sqrt(0.3) = 0.219
     dg = np.array([[(a.inv() * b).magnitude() for b in R2] for a in R1])
     dv2 = ((v1[:, None] - v2[None]) ** 2).sum(-1)
-    ref = 1.7 * np.exp(-0.3 * dg**2 / (2 * 0.25**2)) * np.exp(-0.7 * dv2 / (2 * 0.25**2))
+    ref = 1.7 * np.exp(-0.3 * dg**2 / (2 * 0.2**2)) * np.exp(-0.7 * dv2 / (2 * 0.2**2))
     np.testing.assert_allclose(k(s1, s2), ref, rtol=1e-9, atol=1e-12)
 
 
@@ -176,7 +177,39 @@ def test_failing_cholesky_names_the_pd_range() -> None:
     rng = np.random.default_rng(0)
     X = k.example_inputs(300, rng)
     gp = lfdkit.build("policy", {"type": "gp", "kernel": k.to_spec(), "noise": 1e-9, "optimize": False,
-                                 "normalize_y": False})
+                                 "noise_bounds": [1e-12, 1.0], "normalize_y": False})
     with warnings.catch_warnings(), pytest.raises(NotPositiveDefiniteError, match="positive definite only for rotation lengthscales"):
         warnings.simplefilter("ignore")
         gp.fit(X, rng.standard_normal((300, 1)))
+
+
+@pytest.mark.parametrize("form, nu", [("se", 2.5), ("matern", 1.5), ("matern", 2.5)])
+def test_default_lengthscale_starts_inside_the_pd_bound(form, nu):
+    """With a small rho1 the PD bound limit * sqrt(rho1) is below 0.2: the default start is clipped."""
+    from lfdkit.policies.gp import GPPolicy
+
+    k = SE3Stationary(form=form, nu=nu, rho=(0.1, 0.9))
+    lo, hi = k.lengthscale.bounds
+    assert hi < 0.2 and k.lengthscale.tolist() == pytest.approx(hi / 1.01, rel=1e-12)
+    assert k.is_positive_definite and k.pd_hint is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NotPositiveDefiniteWarning)
+        check_kernel(k)
+    assert SE3Stationary(rho=(0.9, 0.1)).lengthscale.tolist() == pytest.approx(0.2)  # inside: unchanged
+    rng = np.random.default_rng(10)
+    X = k.example_inputs(200, rng)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NotPositiveDefiniteWarning)
+        assert _min_eig_ratio(k, X) >= -1e-10
+        pol = GPPolicy(k, noise=1e-6, optimize=False, noise_bounds=(1e-8, 1.0), normalize_y=False)
+        pol.fit(X, np.sin(X[:, :1]))  # positive definite without optimising
+    assert lfdkit.build("kernel", k.to_spec()).to_spec() == k.to_spec()
+
+
+def test_given_lengthscale_above_the_pd_bound_is_rejected():
+    with pytest.raises(ValueError, match=r"'lengthscale': initial value 0.2 .*\[1e-05, 0.126491\].*positive definite"):
+        SE3Stationary(lengthscale=0.2, rho=(0.1, 0.9))
+    with pytest.raises(ValueError, match="se3 kernel: hyperparameter 'lengthscale'"):
+        lfdkit.build("kernel", {"type": "se3", "lengthscale": 0.5})
+    # above the PD range on purpose: widen the bounds
+    assert SE3Stationary(lengthscale=0.5, bounds={"lengthscale": (1e-5, 1.0)}).lengthscale.tolist() == pytest.approx(0.5)

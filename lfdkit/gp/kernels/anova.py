@@ -26,7 +26,7 @@ from typing import Any, Sequence
 
 import torch
 
-from lfdkit.gp.kernels.base import Kernel
+from lfdkit.gp.kernels.base import Composite, Kernel
 
 
 def elementary_symmetric(parts: Sequence[torch.Tensor], max_order: int) -> list[torch.Tensor]:
@@ -54,7 +54,7 @@ def elementary_symmetric_dp(parts: Sequence[torch.Tensor], max_order: int) -> li
     return e[1:]
 
 
-class Anova(Kernel):
+class Anova(Composite):
     """ANOVA kernel (6.75) of the child kernels.
 
     Args:
@@ -88,9 +88,6 @@ class Anova(Kernel):
                 raise ValueError(f"anova order_variances needs one value per kept order (1..{q}), got {len(w)}")
             self._add_parameter("order_variances", order_variances if hasattr(order_variances, "value") else w)
 
-    def children(self) -> list[Kernel]:
-        return list(self.kernels)
-
     def _combine(self, parts: list[torch.Tensor]) -> torch.Tensor:
         if self.weighted:
             e = elementary_symmetric_dp(parts, self.max_order or len(parts))
@@ -108,21 +105,6 @@ class Anova(Kernel):
 
     def forward_diag(self, X: torch.Tensor) -> torch.Tensor:
         return self._combine([k.Kdiag(X) for k in self.kernels])
-
-    def example_inputs(self, n: int, rng: Any) -> Any:
-        import numpy as np
-
-        # columns drawn by the child that names them (integers, categories, poses ...)
-        d = self.input_dim_hint()
-        X = rng.standard_normal((n, d))
-        for k in self.kernels:
-            Xk = k.example_inputs(n, rng)
-            cols = k.active_dims if k.active_dims is not None else list(range(Xk.shape[1]))
-            if k.active_dims is not None:
-                X[:, cols] = Xk[:, cols]
-            elif Xk.shape[1] <= d:
-                X[:, :Xk.shape[1]] = Xk
-        return np.asarray(X)
 
     def spec_extra(self) -> dict[str, Any]:
         extra: dict[str, Any] = {"kernels": [k.to_spec() for k in self.kernels]}

@@ -28,8 +28,10 @@ Rules:
   to ``active_dims``; they must be differentiable by autograd with respect to the
   hyperparameter tensors (use ``param.value``; never ``.item()`` or numpy inside).
 - Every hyperparameter is a :class:`lfdkit.gp.params.Parameter` (positive, stored raw behind a
-  transform, with bounds, ``fixed`` and an optional prior). Kernels made of other kernels
-  return them from :meth:`Kernel.children`; their parameters are then found recursively.
+  transform, with bounds, ``fixed`` and an optional prior; an initial value outside its bounds
+  is a ``ValueError``). Kernels made of other kernels return them from :meth:`Kernel.children`;
+  their parameters are then found recursively. A combination of kernels over the same inputs
+  subclasses :class:`Composite` (sum, product, ANOVA), which draws contract-test inputs per child.
 - :meth:`Kernel.to_spec` returns the task-file mapping with the current hyperparameter values;
   ``lfdkit.build("kernel", k.to_spec())`` must give an equal kernel (this is how kernels are
   saved). The default implementation emits ``type``, every parameter by name,
@@ -37,7 +39,8 @@ Rules:
   ``active_dims``, and ``fixed`` / ``bounds`` / ``priors`` when they differ from the defaults
   (priors only when they have ``to_spec``, as those of :mod:`lfdkit.gp.priors`).
 - Kernels over non-real inputs (poses, integers, categories encoded as numbers) override
-  :meth:`Kernel.example_inputs` so that contract tests draw valid inputs.
+  :meth:`Kernel.example_inputs` so that contract tests draw valid inputs, in the columns of
+  ``active_dims`` wherever they start (:meth:`Kernel._inputs_on_active_dims`).
 - A kernel that depends on the sample index rather than the input value (like White) sets
   ``index_dependent = True``; exact inference then does not use the replicated path.
 - :func:`lfdkit.testing.kernels.check_kernel` runs the contract every kernel must satisfy.
@@ -110,13 +113,17 @@ class Kernel(ABC):
         if isinstance(value, Parameter):
             p = value
         else:
-            p = Parameter(
-                value,
-                transform=self._transform,
-                bounds=tuple(self._bounds[name]) if name in self._bounds else None,  # type: ignore[arg-type]
-                fixed=name in self._fixed,
-                prior=self._priors.get(name),
-            )
+            try:
+                p = Parameter(
+                    value,
+                    transform=self._transform,
+                    bounds=tuple(self._bounds[name]) if name in self._bounds else None,  # type: ignore[arg-type]
+                    fixed=name in self._fixed,
+                    prior=self._priors.get(name),
+                    name=name,
+                )
+            except ValueError as exc:  # say which kernel: the task file may hold several
+                raise ValueError(f"{self.type_name or type(self).__name__} kernel: {exc}") from None
         self._params[name] = p
         return p
 
@@ -144,8 +151,20 @@ class Kernel(ABC):
 
     def example_inputs(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """Random valid inputs (n, d) for contract tests; override for non-real input types
-        (poses, integers, categories): the default draws standard normal reals."""
+        (poses, integers, categories): the default draws standard normal reals.
+
+        ``d`` covers ``active_dims`` (an override must honour an offset such as
+        ``active_dims: [1, 2, ..., 6]``; :meth:`_inputs_on_active_dims` places its values)."""
         return rng.standard_normal((n, self.input_dim_hint()))
+
+    def _inputs_on_active_dims(self, values: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Inputs (n, input_dim_hint()) with ``values`` (n, len(active_dims)) in the ``active_dims``
+        columns and standard normal reals in the others (``values`` itself without active_dims)."""
+        if self.active_dims is None:
+            return values
+        X = rng.standard_normal((values.shape[0], max(self.input_dim_hint(), max(self.active_dims) + 1)))
+        X[:, self.active_dims] = values
+        return X
 
     def named_parameters(self, prefix: str = "") -> Iterator[tuple[str, Parameter]]:
         """Every hyperparameter, fixed ones included, as ``(dotted name, Parameter)``."""
@@ -257,6 +276,35 @@ class Kernel(ABC):
         from lfdkit.gp.kernels.combination import Product
 
         return Product([self, other])
+
+
+class Composite(Kernel):
+    """A kernel made of the child kernels ``self.kernels`` on the same inputs (sum, product,
+    ANOVA); each child applies its own ``active_dims`` to the columns this kernel sees.
+
+    Subclasses set ``self.kernels`` in ``__init__``. This class gives them :meth:`children` and
+    :meth:`example_inputs`, which lets every child draw the columns it names (integers,
+    categories, poses, ...), so that a mixed-input composite passes the contract checks.
+    """
+
+    kernels: list[Kernel]
+
+    def children(self) -> list[Kernel]:
+        return list(self.kernels)
+
+    def example_inputs(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """Inputs (n, d): a child's ``active_dims`` columns from its own ``example_inputs``, a child
+        without ``active_dims`` in the first columns (if they fit), standard normal reals elsewhere;
+        all inside this kernel's own ``active_dims`` when it has them."""
+        width = len(self.active_dims) if self.active_dims is not None else self.input_dim_hint()
+        Z = rng.standard_normal((n, width))  # the columns the children see
+        for k in self.kernels:
+            Zk = k.example_inputs(n, rng)
+            if k.active_dims is not None:
+                Z[:, k.active_dims] = Zk[:, k.active_dims]
+            elif Zk.shape[1] <= width:
+                Z[:, :Zk.shape[1]] = Zk
+        return self._inputs_on_active_dims(Z, rng)
 
 
 def set_unconstrained(params: Sequence[Parameter], theta: np.ndarray) -> None:

@@ -3,7 +3,8 @@
 ``k1 + k2`` and ``k1 * k2`` build these; nested sums (products) are flattened, so
 ``(k1 + k2) + k3`` is one :class:`Sum` of three kernels. Each child applies its own
 ``active_dims``, which is how kernels over different input columns are combined
-(thesis 6.3.3: sum and product composition across input dimensions).
+(thesis 6.3.3: sum and product composition across input dimensions); contract tests draw
+each child's columns from that child (:class:`lfdkit.gp.kernels.base.Composite`).
 """
 
 from __future__ import annotations
@@ -12,10 +13,10 @@ from typing import Any, Sequence
 
 import torch
 
-from lfdkit.gp.kernels.base import Kernel
+from lfdkit.gp.kernels.base import Composite, Kernel
 
 
-class _Combination(Kernel):
+class _Combination(Composite):
     def __init__(self, kernels: Sequence[Kernel], active_dims: Sequence[int] | None = None):
         super().__init__(active_dims=active_dims)
         flat: list[Kernel] = []
@@ -30,9 +31,6 @@ class _Combination(Kernel):
         if not flat:
             raise ValueError(f"{type(self).__name__} needs at least one kernel")
         self.kernels: list[Kernel] = flat
-
-    def children(self) -> list[Kernel]:
-        return list(self.kernels)
 
     def to_spec(self) -> dict[str, Any]:
         spec: dict[str, Any] = {"type": self.type_name, "kernels": [k.to_spec() for k in self.kernels]}

@@ -66,6 +66,10 @@ PD_LENGTHSCALE_LIMIT: dict[tuple[str, str | float], float] = {
 }
 
 
+#: Starting lengthscale of :class:`SE3Stationary` (radians), clipped into its bounds.
+DEFAULT_LENGTHSCALE = 0.2
+
+
 class NotPositiveDefiniteWarning(UserWarning):
     """An SE(3) kernel is evaluated at a lengthscale where it is not positive definite."""
 
@@ -159,6 +163,17 @@ def example_poses(n: int, rng: np.random.Generator, columns: int = 6) -> np.ndar
     return np.concatenate([r, rng.standard_normal((n, 3))], axis=1)
 
 
+def _pose_dim_hint(kernel: Kernel) -> int:
+    """6 pose columns, or as many as reach the last of ``active_dims`` (e.g. 7 for ``[1..6]``)."""
+    return 6 if kernel.active_dims is None else max(kernel.active_dims) + 1
+
+
+def _example_pose_inputs(kernel: Kernel, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Inputs (n, d) with poses in the kernel's ``active_dims`` (6 or 3 of them, at any offset)."""
+    return kernel._inputs_on_active_dims(
+        example_poses(n, rng, 6 if kernel.active_dims is None else len(kernel.active_dims)), rng)
+
+
 class SE3Stationary(Kernel):
     """Stationary kernel on the SE(3) pose distance (6.31); with ``form="se"`` the kernel (6.33).
 
@@ -167,6 +182,9 @@ class SE3Stationary(Kernel):
         nu: Matérn smoothness 0.5, 1.5 or 2.5 (``form="matern"`` only).
         lengthscale: positive, in radians for the rotation part (see the module docstring for the
             range where the kernel is positive definite; its default upper bound keeps it there).
+            ``None`` (default): :data:`DEFAULT_LENGTHSCALE` clipped into the lengthscale bounds
+            (1 % inside them), e.g. ``0.4 sqrt(0.1) / 1.01 = 0.125`` for SE with
+            ``rho = (0.1, 0.9)``. A given value outside the bounds is a ``ValueError``.
         variance: signal variance.
         rho: (rotation, translation) weights >= 0 summing to 1, not optimised (6.31).
         metric: ``"so3"`` (geodesic of SO(3)) or ``"quaternion"`` ((6.30) as printed).
@@ -175,7 +193,7 @@ class SE3Stationary(Kernel):
 
     type_name = "se3"
 
-    def __init__(self, form: str = "se", nu: float = 2.5, lengthscale: float | Parameter = 0.2,
+    def __init__(self, form: str = "se", nu: float = 2.5, lengthscale: float | Parameter | None = None,
                  variance: float | Parameter = 1.0, rho: Sequence[float] = (0.5, 0.5),
                  metric: str = "so3", active_dims: Sequence[int] | None = None, **hp: Any):
         if form not in FORMS:
@@ -187,9 +205,20 @@ class SE3Stationary(Kernel):
         self.form, self.nu, self.metric = form, float(nu), metric
         self.rho = _rho(rho)
         bounds = dict(hp.pop("bounds", None) or {})
+        derived = "lengthscale" not in bounds
         bounds.setdefault("lengthscale", (DEFAULT_BOUNDS[0], min(self.default_upper_bound(), DEFAULT_BOUNDS[1])))
         super().__init__(active_dims=active_dims, bounds=bounds, **hp)
-        self._add_parameter("lengthscale", lengthscale)
+        if lengthscale is None:  # the default start lies (just) inside the bounds it derives
+            lo, hi = bounds["lengthscale"]
+            lengthscale = min(max(DEFAULT_LENGTHSCALE, lo * 1.01), hi / 1.01)
+        try:
+            self._add_parameter("lengthscale", lengthscale)
+        except ValueError as exc:
+            if not derived:
+                raise
+            raise ValueError(f"{exc} (the default upper bound {self.pd_limit} rad * sqrt(rho1) = "
+                             f"{self.default_upper_bound():.3g} keeps the kernel positive definite; "
+                             f"set bounds.lengthscale to go above it)") from None
         self._add_parameter("variance", variance)
         self._warned = False
 
@@ -248,10 +277,10 @@ class SE3Stationary(Kernel):
         return self.variance.value.expand(X.shape[0])
 
     def example_inputs(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        return example_poses(n, rng, 6 if self.active_dims is None else len(self.active_dims))
+        return _example_pose_inputs(self, n, rng)
 
     def input_dim_hint(self) -> int:
-        return 6
+        return _pose_dim_hint(self)
 
     def spec_extra(self) -> dict[str, Any]:
         out: dict[str, Any] = {"form": self.form}
@@ -297,10 +326,10 @@ class SE3Dot(Kernel):
         return self._bias() + self.variance.value * (F * F).sum(1)
 
     def example_inputs(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        return example_poses(n, rng, 6 if self.active_dims is None else len(self.active_dims))
+        return _example_pose_inputs(self, n, rng)
 
     def input_dim_hint(self) -> int:
-        return 6
+        return _pose_dim_hint(self)
 
     def spec_extra(self) -> dict[str, Any]:
         return {"rho": list(self.rho)}
@@ -311,5 +340,5 @@ class SE3Dot(Kernel):
         return spec
 
 
-__all__ = ["NotPositiveDefiniteWarning", "PD_LENGTHSCALE_LIMIT", "SE3Dot", "SE3Stationary", "pd_hints",
-           "profile", "rotation_distance", "so3_spectrum"]
+__all__ = ["DEFAULT_LENGTHSCALE", "NotPositiveDefiniteWarning", "PD_LENGTHSCALE_LIMIT", "SE3Dot", "SE3Stationary",
+           "pd_hints", "profile", "rotation_distance", "so3_spectrum"]
