@@ -128,7 +128,8 @@ class RQSpec(_KernelSpec):
 
 
 class PeriodicSpec(_KernelSpec):
-    """Periodic k = variance * exp(-2 sin^2(pi |x - x'| / period) / lengthscale^2). Thesis (3.46)."""
+    """Periodic k = variance * exp(-2 sum_d sin^2(pi (x_d - x'_d) / period) / lengthscale^2), one term per
+    active column. Thesis (3.46) for one column."""
 
     hyperparameters: ClassVar[tuple[str, ...]] = ("lengthscale", "period", "variance")
     type: Literal["periodic"] = "periodic"

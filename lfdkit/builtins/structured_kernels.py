@@ -61,7 +61,9 @@ class SE3Spec(_StructuredSpec):
     type: Literal["se3"] = "se3"
     form: Literal["se", "matern"] = Field("se", description="profile: squared exponential or Matérn")
     nu: Literal[0.5, 1.5, 2.5] = Field(2.5, description="Matérn smoothness (form matern)")
-    lengthscale: PositiveFloat = Field(0.2, description="lengthscale of the pose distance (radians for rotations)")
+    lengthscale: PositiveFloat | None = Field(
+        None, description="lengthscale of the pose distance (radians for rotations); default 0.2, "
+                          "clipped into its bounds (at most limit * sqrt(rho1))")
     variance: PositiveFloat = Field(1.0, description="signal variance")
     rho: Rho = Field((0.5, 0.5), description="(rotation, translation) weights of (6.31), >= 0, sum 1; not optimised")
     metric: Literal["so3", "quaternion"] = Field(

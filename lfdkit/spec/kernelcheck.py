@@ -56,6 +56,10 @@ def kernel_problems(policy: ComponentSpec, variables: Sequence[Any],
     for loc, spec in _kernel_fields(policy):
         try:
             kernel = spec.build()
+        except Exception as exc:  # noqa: BLE001 - e.g. a starting value outside its bounds
+            problems.append((at + loc, str(exc).strip() or type(exc).__name__))
+            continue
+        try:
             kernel(X)
             kernel.diag(X)
         except Exception as exc:  # noqa: BLE001 - any failure is a mismatch to report

@@ -202,3 +202,11 @@ def test_numeric_levels_are_read_as_text(tmp_path: Path) -> None:
     assert task.inputs[2].levels == ["1", "2", "3"]
     assert task.policy.kernel.levels == ["1", "2", "3"]
     assert task.policy.kernel.build().levels == 3
+
+
+def test_kernel_that_does_not_build_is_reported_as_is(tmp_path: Path) -> None:
+    kernel = "{type: integer, warp: {type: uniform, low: 1, high: 3}, kernel: {type: cosine, beta: 4.0}, active_dims: [size]}"
+    (msg,) = problems_of(tmp_path, MIXED_TASK.replace("KERNEL", kernel))
+    assert ":10:11: policy.kernel: " in msg
+    assert "'beta': initial value 4.0 lies outside its bounds" in msg
+    assert "does not fit" not in msg
