@@ -33,7 +33,10 @@ class OptimResult:
     Attributes:
         success: the best start converged (scipy ``success``).
         nit: iterations of the best start; nfev: objective evaluations over all starts.
-        lml: best objective value (log marginal likelihood + log prior).
+        lml: best objective value: the log marginal likelihood plus the log prior of the
+            hyperparameters when they have priors (``ExactGP.objective``), i.e. then the log
+            posterior up to a constant; the policies report the two apart
+            (:func:`lfdkit.policies.gp.convergence_info`).
         message: scipy's message for the best start.
         starts: number of starts; lml_starts: final objective of each start.
         n_failed: evaluations where the matrix was not positive definite (penalised).
@@ -50,6 +53,23 @@ class OptimResult:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def combine_results(results: Sequence[OptimResult], best: int) -> OptimResult:
+    """One :class:`OptimResult` for several :func:`maximize` runs of the same objective from
+    different starts, of which ``results[best]`` is kept: its convergence (``success``, ``nit``,
+    ``lml``, ``message``), the starts, evaluations and failures of all."""
+    chosen = results[best]
+    return OptimResult(
+        success=chosen.success,
+        nit=chosen.nit,
+        nfev=sum(r.nfev for r in results),
+        lml=chosen.lml,
+        message=chosen.message,
+        starts=sum(r.starts for r in results),
+        lml_starts=[v for r in results for v in r.lml_starts],
+        n_failed=sum(r.n_failed for r in results),
+    )
 
 
 def _raw_bounds(params: Sequence[Parameter]) -> list[tuple[float | None, float | None]]:

@@ -26,11 +26,11 @@ import torch
 
 from lfdkit.gp.derivatives import VALUE, DerivativeGP
 from lfdkit.gp.kernels.base import Kernel
-from lfdkit.gp.optimize import maximize
+from lfdkit.gp.optimize import combine_results, maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
 from lfdkit.inputs import as_design
 from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
-from lfdkit.policies.gp import Prediction
+from lfdkit.policies.gp import Prediction, output_fit_info, summed_fit_info
 
 
 class DerivativeGPPolicy(GPPolicyBase):
@@ -148,7 +148,8 @@ class DerivativeGPPolicy(GPPolicyBase):
         resid = float(np.mean((self._dY[keep, j] / s - pred) ** 2))
         lo, hi = self.derivative_noise_bounds or DEFAULT_BOUNDS
         dnoise = None if self.derivative_noise_fixed else float(np.clip(resid, lo * 1.01, hi / 1.01))
-        info = {"values_only_lml": res.lml, "derivative_residual": resid}
+        with torch.no_grad():
+            info = {"values_only_lml": float(gp.log_marginal_likelihood()), "derivative_residual": resid}
         return gp.base.copy(), float(gp.noise.numpy()), dnoise, info
 
     def fit(
@@ -183,24 +184,25 @@ class DerivativeGPPolicy(GPPolicyBase):
         for j in range(self._Y.shape[1]):
             gp = self._new_gp(self.kernel.copy())
             self._set_gp_data(gp, j)
-            info, res = self._optimize(gp, rng)
+            _, res = self._optimize(gp, rng)
+            warm: dict[str, Any] = {}
             if res is not None:
                 kernel, noise0, dnoise0, warm = self._warm_start(j, rng)
                 if warm:  # one more start, from the values-only fit; the better end point is kept
                     gw = self._new_gp(kernel, noise0, dnoise0)
                     self._set_gp_data(gw, j)
                     rw = maximize(gw.objective, gw.parameters(), restarts=0, seed=rng, maxiter=self.maxiter)
-                    warm.update(lml=rw.lml, chosen=rw.lml > res.lml)
-                    if rw.lml > res.lml:
+                    with torch.no_grad():  # the log marginal likelihood; the choice is by the objective
+                        warm.update(lml=float(gw.log_marginal_likelihood()), chosen=rw.lml > res.lml)
+                    if warm["chosen"]:
                         gp = gw
-                        info.update(rw.to_dict(), starts=res.starts + 1, nfev=res.nfev + rw.nfev,
-                                    lml_starts=res.lml_starts + rw.lml_starts)
-                    info["warm_start"] = warm
+                    res = combine_results([res, rw], best=1 if warm["chosen"] else 0)
             gp.fit_posterior()
             self.gps.append(gp)
-            assert gp.noise is not None
-            info.update(kernel=gp.base.to_spec(), noise=float(gp.noise.numpy()),
-                        derivative_noise=float(gp.derivative_noise.numpy()))
+            info = output_fit_info(gp, res)
+            info["derivative_noise"] = float(gp.derivative_noise.numpy())
+            if warm:
+                info["warm_start"] = warm
             outputs.append(info)
         g0 = self.gps[0]
         assert g0.X is not None
@@ -211,7 +213,7 @@ class DerivativeGPPolicy(GPPolicyBase):
             "n_unique": int(g0.replicates.n) if g0.replicates is not None else int(g0.X.shape[0]),
             "replicated": g0.replicates is not None,
             "optimized": self.optimize,
-            "lml": float(sum(o["lml"] for o in outputs)),
+            **summed_fit_info(outputs),
             "outputs": outputs,
             "fit_time_s": time.perf_counter() - t0,
         }

@@ -22,6 +22,7 @@ import torch
 
 from lfdkit.gp.exact import ExactGP
 from lfdkit.gp.kernels.base import Kernel
+from lfdkit.gp.optimize import OptimResult
 from lfdkit.gp.replication import find_replicates
 from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
 
@@ -51,6 +52,47 @@ class Prediction:
     def std(self) -> np.ndarray:
         """(n*, m) predictive standard deviation sqrt(var)."""
         return np.sqrt(self.var)
+
+
+def convergence_info(gp: Any, result: OptimResult | None) -> dict[str, Any]:
+    """How the hyperparameters of one fitted GP were found, JSON-ready (for ``fit_info``).
+
+    Args:
+        gp: the GP at its end point: anything with ``parameters()``, ``log_marginal_likelihood()``
+            and ``log_prior()`` (an :class:`~lfdkit.gp.exact.ExactGP` or a subclass).
+        result: what :func:`~lfdkit.gp.optimize.maximize` returned, or ``None`` without optimisation.
+
+    Returns:
+        the fields of :class:`~lfdkit.gp.optimize.OptimResult` (``success``, ``nit``, ``nfev``,
+        ``message``, ``starts``, ``lml_starts``: the objective at the end of each start,
+        ``n_failed``; none without optimisation), with ``lml`` the log marginal likelihood
+        (3.61) at the end point and, when a free hyperparameter has a prior, ``log_posterior``
+        = lml + log prior, the objective that was maximised (``OptimResult.lml``).
+    """
+    info = {} if result is None else result.to_dict()
+    with torch.no_grad():
+        lml = float(gp.log_marginal_likelihood())
+        info["lml"] = lml
+        if any(p.prior is not None for p in gp.parameters()):
+            info["log_posterior"] = lml + float(gp.log_prior())
+    return info
+
+
+def output_fit_info(gp: Any, result: OptimResult | None) -> dict[str, Any]:
+    """:func:`convergence_info` of one output's GP plus its learnt ``kernel`` (spec) and ``noise``
+    (the homoscedastic noise variance, standardised units; ``None`` without one)."""
+    info = convergence_info(gp, result)
+    info["kernel"] = gp.kernel.to_spec()
+    info["noise"] = None if gp.noise is None else float(gp.noise.numpy())
+    return info
+
+
+def summed_fit_info(outputs: list[dict[str, Any]]) -> dict[str, float]:
+    """``lml`` (and ``log_posterior``, when every output has one) summed over the outputs' fit info."""
+    out = {"lml": float(sum(o["lml"] for o in outputs))}
+    if outputs and all("log_posterior" in o for o in outputs):
+        out["log_posterior"] = float(sum(o["log_posterior"] for o in outputs))
+    return out
 
 
 class GPPolicy(GPPolicyBase):
@@ -123,19 +165,16 @@ class GPPolicy(GPPolicyBase):
         for j in range(self._Y.shape[1]):
             gp = ExactGP(self.kernel.copy(), self._new_noise(self.noise), replication=self.replication)
             self._set_gp_data(gp, j, reps)
-            info, _ = self._optimize(gp, rng)
+            _, res = self._optimize(gp, rng)
             gp.fit_posterior()
             self.gps.append(gp)
-            assert gp.noise is not None
-            info["kernel"] = gp.kernel.to_spec()
-            info["noise"] = float(gp.noise.numpy())
-            outputs.append(info)
+            outputs.append(output_fit_info(gp, res))
         self.fit_info = {
             "N": int(self._X.shape[0]),
             "n_unique": int(reps.n) if reps is not None else int(self._X.shape[0]),
             "replicated": bool(self.gps[0].replicates is not None),
             "optimized": self.optimize,
-            "lml": float(sum(o["lml"] for o in outputs)),
+            **summed_fit_info(outputs),
             "outputs": outputs,
             "fit_time_s": time.perf_counter() - t0,
         }

@@ -24,7 +24,7 @@ from lfdkit.gp.kernels.base import Kernel
 from lfdkit.gp.multioutput import LMCGP, LMCKernel, init_from_data
 from lfdkit.inputs import as_design
 from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
-from lfdkit.policies.gp import Prediction
+from lfdkit.policies.gp import Prediction, convergence_info
 
 
 @dataclass
@@ -171,9 +171,10 @@ class LMCPolicy(GPPolicyBase):
             Ys, _ = self._standardised()
             L, kappa = init_from_data(Ys, self.rank, len(self.kernels), rng, self.kappa_bounds)
         gp = self._make_gp([k.copy() for k in self.kernels], L, kappa)
-        info, _ = self._optimize(gp, rng)
+        _, res = self._optimize(gp, rng)
         gp.fit_posterior()
         self.gp = gp
+        info = convergence_info(gp, res)
         B = gp.lmc.B_numpy()
         assert self._X is not None and gp.X is not None and gp.noise is not None
         self.fit_info = {

@@ -65,10 +65,10 @@ import torch
 
 from lfdkit.gp.exact import ExactGP
 from lfdkit.gp.linalg import cho_solve, logdet_from_cholesky, safe_cholesky, tri_solve
-from lfdkit.gp.optimize import maximize
+from lfdkit.gp.optimize import OptimResult, combine_results, maximize
 from lfdkit.gp.params import DTYPE, Parameter
 from lfdkit.gp.replication import find_replicates
-from lfdkit.policies.gp import GPPolicy, Prediction
+from lfdkit.policies.gp import GPPolicy, Prediction, output_fit_info, summed_fit_info
 from lfdkit.uncertainty.correlation import WhiteCorrelation
 
 LOG_2PI = float(np.log(2.0 * np.pi))
@@ -252,41 +252,57 @@ class _CorrelatedGP:
     def __init__(self, kernel: Any, noise: Parameter):
         self.kernel = kernel
         self.noise = noise
+        #: the optimiser's result of the fit that set the hyperparameters (``None``: not optimised)
+        self.result: OptimResult | None = None
+
+    def set_data(self, X: np.ndarray, y: np.ndarray, S: np.ndarray, K: int = 1, Ydev: np.ndarray | None = None) -> None:
+        """Inputs X (n, d), targets y (n,) (the mean over the K demonstrations on a shared grid),
+        task-noise block S (n, n), and the deviations Ydev (K, n) of each demonstration when K > 1."""
+        self.X = torch.as_tensor(X, dtype=DTYPE)
+        self._y = torch.as_tensor(y, dtype=DTYPE)
+        self._S = torch.as_tensor(S, dtype=DTYPE)
+        self._K = int(K)
+        self._dev = None if Ydev is None or K < 2 else torch.as_tensor(Ydev, dtype=DTYPE)
+
+    def parameters(self) -> list[Parameter]:
+        """The free parameters: the kernel's, then the white noise (if free)."""
+        return self.kernel.parameters() + ([] if self.noise.fixed else [self.noise])
+
+    def log_marginal_likelihood(self) -> torch.Tensor:
+        """The exact log likelihood of the class docstring (differentiable)."""
+        n, K, y = self.X.shape[0], self._K, self._y
+        B = self._S + self.noise.value * torch.eye(n, dtype=DTYPE)
+        L = safe_cholesky(self.kernel.K(self.X) + B / K, what="K + K_r")
+        a = cho_solve(L, y)
+        out = -0.5 * (y @ a + logdet_from_cholesky(L) + n * LOG_2PI + n * math.log(K))
+        if self._dev is not None:
+            LB = safe_cholesky(B, what="K_r block")
+            V = tri_solve(LB, self._dev.T)
+            out = out - 0.5 * ((V * V).sum() + (K - 1) * (logdet_from_cholesky(LB) + n * LOG_2PI))
+        return out
+
+    def log_prior(self) -> torch.Tensor:
+        out = self.kernel.log_prior()
+        if not self.noise.fixed:
+            out = out + self.noise.log_prior()
+        return out
+
+    def objective(self) -> torch.Tensor:
+        """log likelihood + log prior (what the optimiser maximises)."""
+        return self.log_marginal_likelihood() + self.log_prior()
 
     def fit(self, X: np.ndarray, y: np.ndarray, S: np.ndarray, optimize: bool, restarts: int,
-            rng: np.random.Generator, maxiter: int, K: int = 1, Ydev: np.ndarray | None = None) -> dict:
-        Xt = torch.as_tensor(X, dtype=DTYPE)
-        yt = torch.as_tensor(y, dtype=DTYPE)
-        St = torch.as_tensor(S, dtype=DTYPE)
-        n = X.shape[0]
-        eye = torch.eye(n, dtype=DTYPE)
-        Dt = None if Ydev is None or K < 2 else torch.as_tensor(Ydev, dtype=DTYPE)
-
-        def objective() -> torch.Tensor:
-            B = St + self.noise.value * eye
-            L = safe_cholesky(self.kernel.K(Xt) + B / K, what="K + K_r")
-            a = cho_solve(L, yt)
-            out = -0.5 * (yt @ a + logdet_from_cholesky(L) + n * LOG_2PI + n * math.log(K))
-            if Dt is not None:
-                LB = safe_cholesky(B, what="K_r block")
-                V = tri_solve(LB, Dt.T)
-                out = out - 0.5 * ((V * V).sum() + (K - 1) * (logdet_from_cholesky(LB) + n * LOG_2PI))
-            out = out + self.kernel.log_prior()
-            if not self.noise.fixed:
-                out = out + self.noise.log_prior()
-            return out
-
-        info: dict = {}
+            rng: np.random.Generator, maxiter: int, K: int = 1, Ydev: np.ndarray | None = None) -> float:
+        """Set the data, optimise the hyperparameters (if ``optimize``; the result in
+        :attr:`result`), factorise; returns the objective at the end point."""
+        self.set_data(X, y, S, K, Ydev)
         if optimize:
-            params = self.kernel.parameters() + ([] if self.noise.fixed else [self.noise])
-            info = maximize(objective, params, restarts=restarts, seed=rng, maxiter=maxiter).to_dict()
+            self.result = maximize(self.objective, self.parameters(), restarts=restarts, seed=rng, maxiter=maxiter)
         with torch.no_grad():
-            self.X = Xt
-            self.L = safe_cholesky(self.kernel.K(Xt) + (St + self.noise.value * eye) / K, what="K + K_r")
-            self.alpha = cho_solve(self.L, yt)
-            info["lml"] = float(objective())
-        info["noise"] = float(self.noise.numpy())
-        return info
+            eye = torch.eye(self.X.shape[0], dtype=DTYPE)
+            self.L = safe_cholesky(self.kernel.K(self.X) + (self._S + self.noise.value * eye) / K, what="K + K_r")
+            self.alpha = cho_solve(self.L, self._y)
+            return float(self.objective())
 
     def predict(self, Xs: np.ndarray, full_cov: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         with torch.no_grad():
@@ -397,10 +413,35 @@ class HeteroscedasticGPPolicy:
                 converged = True
                 break
         self._fitted = True
+        outputs = self._output_fit_info(len(history))
         self.fit_info = {"N": N, "n_unique": reps.n, "iterations": len(history), "converged": converged,
-                         "history": history, "fit_time_s": time.perf_counter() - t0,
+                         "history": history, "optimized": self.base.optimize,
+                         **summed_fit_info([o["mean_gp"] for o in outputs]), "outputs": outputs,
+                         "fit_time_s": time.perf_counter() - t0,
                          "correlation": self.model.correlation.to_spec()}
         return self
+
+    def _output_fit_info(self, iterations: int) -> list[dict[str, Any]]:
+        """Per output, the fit info of :func:`lfdkit.policies.gp.output_fit_info` (optimiser
+        convergence, log marginal likelihood, learnt kernel and noise) of the final GP of f
+        (``mean_gp``, standardised units; with the SE correlation the white noise is the learnt
+        ``noise``) and of the log-variance GP on z (``noise_gp``, its prior mean ``prior_mean``;
+        its noise is the known ``Var(log v_i)``, ``None`` here, or learnt with
+        ``bias_correction=False``). ``optimized_in_iteration``: the iteration whose optimisation
+        the convergence fields describe (the mean GP's hyperparameters are refitted in every
+        iteration with the white correlation, in the first only with the SE one)."""
+        outputs = []
+        for j, zinfo in enumerate(self._zinfo):
+            if self._white is not None:
+                mean = dict(self._white.fit_info["outputs"][j])
+                mean["optimized_in_iteration"] = iterations if self.base.optimize else None
+            else:
+                gp = self._corr_gps[j]
+                mean = output_fit_info(gp, gp.result)
+                mean["optimized_in_iteration"] = 1 if gp.result is not None else None
+            noise = dict(zinfo, optimized_in_iteration=iterations)
+            outputs.append({"mean_gp": mean, "noise_gp": noise})
+        return outputs
 
     def _fit_log_variance(self, Xu, inv, counts, nu, mu, var, rng) -> np.ndarray:
         """Steps 2-3: z = log v (6.54), a GP on z, sigma_r^2 = exp(mu_z + var_z / 2) (6.56)."""
@@ -408,7 +449,7 @@ class HeteroscedasticGPPolicy:
         n, m = mu.shape
         sr2 = np.empty((n, m))
         prev = getattr(self, "_zgps", None)
-        self._zgps, self._zbar = [], []
+        self._zgps, self._zbar, self._zinfo = [], [], []
         for j in range(m):
             # warm start: after the first iteration, from the previous log-variance kernel
             kz = prev[j].kernel.copy() if prev else self.model.z_kernel()
@@ -445,12 +486,13 @@ class HeteroscedasticGPPolicy:
                 gp = ExactGP(kz, noise=Parameter(0.5), replication="auto")
                 zbar = float(np.mean(z))
                 gp.set_data(self._X, z - zbar)
-            maximize(gp.objective, gp.parameters(), restarts=restarts, seed=rng)
+            res = maximize(gp.objective, gp.parameters(), restarts=restarts, seed=rng)
             gp.fit_posterior()
             lp = gp.predict(Xu)
             sr2[:, j] = np.exp(lp.mean + zbar + 0.5 * lp.var)
             self._zgps.append(gp)
             self._zbar.append(zbar)
+            self._zinfo.append({**output_fit_info(gp, res), "prior_mean": zbar})
         return sr2
 
     def _fit_mean(self, X, Y, sr2, rng, kernels: list | None = None) -> None:
@@ -481,19 +523,22 @@ class HeteroscedasticGPPolicy:
                 # first iteration only
                 gp = _CorrelatedGP(prev[j].kernel, prev[j].noise)
                 gp.fit(Xf, ys, S, False, 0, rng, self.base.maxiter, K, Ydev)
+                gp.result = prev[j].result  # how its hyperparameters were found (first iteration)
             else:
                 # first iteration: start from the homoscedastic fit and from the given kernel
                 # (the likelihood is multimodal: a vanishing lengthscale can be a local optimum)
-                best = None
+                cands, values = [], []
                 for start in (self._hom.gps[j].kernel, self.base.kernel):
                     cand = _CorrelatedGP(start.copy(), self._white_noise_parameter())
-                    info = cand.fit(Xf, ys, S, self.base.optimize, self.base.restarts, rng,
-                                    self.base.maxiter, K, Ydev)
-                    if best is None or info["lml"] > best[0]:
-                        best = (info["lml"], cand)
+                    values.append(cand.fit(Xf, ys, S, self.base.optimize, self.base.restarts, rng,
+                                           self.base.maxiter, K, Ydev))
+                    cands.append(cand)
                     if not self.base.optimize:
                         break
-                gp = best[1]
+                best = int(np.argmax(values))
+                gp = cands[best]
+                if self.base.optimize:  # the convergence of the kept fit, the starts of both
+                    gp.result = combine_results([c.result for c in cands], best)
             self._corr_gps.append(gp)
         self._corr_gps_prev = self._corr_gps
 
