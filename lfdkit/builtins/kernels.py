@@ -63,6 +63,9 @@ class _KernelSpec(ComponentSpec):
         "halfnormal (scale)}; the fit then maximises LML + log prior",
     )
 
+    transform: Literal["exp", "softplus"] = Field(
+        "exp", description="positivity transform the optimiser works through: exp (log space) or softplus")
+
     @model_validator(mode="after")
     def _check_names(self) -> "_KernelSpec":
         known = set(self.hyperparameters)
@@ -80,7 +83,8 @@ class _KernelSpec(ComponentSpec):
         from lfdkit.gp.priors import prior_from_spec
 
         priors = {n: prior_from_spec(p.model_dump()) for n, p in self.priors.items()}
-        return {"active_dims": self.active_dims, "fixed": self.fixed, "bounds": self.bounds, "priors": priors}
+        return {"active_dims": self.active_dims, "fixed": self.fixed, "bounds": self.bounds, "priors": priors,
+                "transform": self.transform}
 
 
 class SESpec(_KernelSpec):

@@ -63,3 +63,21 @@ def test_white_and_constant():
     np.testing.assert_allclose(White(0.3)(X1, X2), 0.0)
     np.testing.assert_allclose(White(0.3).diag(X1), 0.3)
     np.testing.assert_allclose(Constant(2.0)(X1, X2), 2.0)
+
+
+def test_softplus_transform_survives_spec_and_policy_save(tmp_path):
+    import lfdkit
+
+    k = lfdkit.build("kernel", {"type": "se", "lengthscale": 0.3, "transform": "softplus"})
+    assert k.to_spec()["transform"] == "softplus"
+    assert "transform" not in lfdkit.build("kernel", {"type": "se"}).to_spec()
+    rng = np.random.default_rng(0)
+    X = rng.uniform(0, 1, (30, 1))
+    Y = np.sin(6 * X) + 0.05 * rng.standard_normal((30, 1))
+    policy = lfdkit.build("policy", {"type": "gp", "kernel": k.to_spec(), "restarts": 0})
+    policy.fit(X, Y)
+    policy.save(tmp_path / "p")
+    loaded = lfdkit.load_policy(tmp_path / "p")
+    Xs = np.linspace(0, 1, 7)[:, None]
+    np.testing.assert_array_equal(policy.predict(Xs).mean, loaded.predict(Xs).mean)
+    assert loaded.gps[0].kernel.to_spec() == policy.gps[0].kernel.to_spec()

@@ -256,6 +256,8 @@ class Kernel(ABC):
         priors = {n: p.prior.to_spec() for n, p in self._params.items() if hasattr(p.prior, "to_spec")}
         if priors:
             spec["priors"] = priors
+        if self._transform != "exp" and self._params:
+            spec["transform"] = self._transform
         return spec
 
     def copy(self) -> "Kernel":
