@@ -8,20 +8,27 @@ works on, so that policies accept both plain ``(n, D)`` arrays and mappings::
     schema.encode({"phase": s, "size": 4, "letter": "G"})   # -> (len(s), 3)
 
 Columns follow the order of the variables; a categorical value is replaced
-by its index in the levels; an SE(3) pose takes 6 columns (axis-angle in rad,
+by its index in the levels, exactly as the demonstrations' attributes are
+(:func:`lfdkit.data.demonstration.level_index`: a number matches the level
+written as it, ``0 -> "0"``); an SE(3) pose takes 6 columns (axis-angle in rad,
 then translation), read from the channels ``<name>_rx, <name>_ry, <name>_rz,
 <name>_x, <name>_y, <name>_z`` of the demonstrations. Numerics only.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lfdkit.data.demonstration import level_index
 from lfdkit.errors import DataError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from lfdkit.data.demonstration import Dataset
 
 SE3_SUFFIXES: tuple[str, ...] = ("_rx", "_ry", "_rz", "_x", "_y", "_z")
 
@@ -55,6 +62,16 @@ class InputSchema:
             raise DataError(f"input variables must have distinct names, got {names}")
         self.width = sum(v.width for v in self.variables)
 
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, InputSchema):
+            return NotImplemented
+        return self.variables == other.variables
+
+    __hash__ = None  # type: ignore[assignment]  # mutable list of variables
+
+    def __repr__(self) -> str:
+        return f"InputSchema({self.variables!r})"
+
     @property
     def names(self) -> list[str]:
         return [v.name for v in self.variables]
@@ -74,12 +91,21 @@ class InputSchema:
     def levels(self) -> dict[str, list[str]]:
         return {v.name: list(v.levels) for v in self.variables if v.levels}
 
+    def design(self, data: Dataset, outputs: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """``X (N, D)``, ``Y (N, m)`` of ``data`` for these inputs (:meth:`Dataset.design`):
+        categorical attrs mapped through their levels, integer inputs checked to be integers
+        (a :class:`DataError` naming the demonstration and the input otherwise)."""
+        integers = [v.name for v in self.variables if v.type == "integer"]
+        return data.design(self.column_names(), outputs, levels=self.levels(), integers=integers)
+
     def encode(self, X: Any) -> np.ndarray:
         """``(n, D)`` float64 design matrix from an array or a mapping name -> values.
 
         In a mapping, a scalar is repeated on every row; a categorical variable
-        takes level strings (or their integer codes); an SE(3) pose takes an
-        ``(n, 6)`` array (or one ``(6,)`` pose).
+        takes its levels, strings or numbers matching them as in the training data
+        (``0`` or ``"0"`` for the level ``"0"``), or, where no level is a number,
+        level indices ``0 .. m-1``; an SE(3) pose takes an ``(n, 6)`` array (or one
+        ``(6,)`` pose).
         """
         if not isinstance(X, Mapping):
             A = np.asarray(X, dtype=np.float64)
@@ -112,16 +138,18 @@ class InputSchema:
         values = np.atleast_1d(np.asarray(value))
         if v.type == "categorical":
             levels = list(v.levels or ())
+            # numbers name levels like "0", "2"; only where no level is a number are they indices
+            by_index = not any(_is_number(level) for level in levels)
             codes = []
             for x in values.tolist():
-                if isinstance(x, str):
-                    if x not in levels:
-                        raise DataError(f"input {v.name!r}: {x!r} is not one of the levels {levels}")
-                    codes.append(levels.index(x))
-                elif isinstance(x, (int, float)) and float(x).is_integer() and 0 <= x < len(levels):
-                    codes.append(int(x))
-                else:
-                    raise DataError(f"input {v.name!r}: {x!r} is not a level or level index of {levels}")
+                code = level_index(x, levels)
+                if (code is None and by_index and isinstance(x, (int, float)) and not isinstance(x, bool)
+                        and float(x).is_integer() and 0 <= x < len(levels)):
+                    code = int(x)
+                if code is None:
+                    what = "one of the levels" if isinstance(x, str) or not by_index else "a level or level index of"
+                    raise DataError(f"input {v.name!r}: {x!r} is not {what} {levels}")
+                codes.append(code)
             return np.asarray(codes, dtype=np.float64)[:, None]
         try:
             a = values.astype(np.float64)[:, None]
@@ -139,6 +167,14 @@ class InputSchema:
     def from_json(cls, items: Sequence[Mapping[str, Any]]) -> InputSchema:
         return cls([Variable(d["name"], d.get("type", "real"), tuple(d["levels"]) if d.get("levels") else None)
                     for d in items])
+
+
+def _is_number(level: str) -> bool:
+    """Whether a categorical level is written as a finite number (``"0"``, ``"2.5"``)."""
+    try:
+        return math.isfinite(float(level))
+    except ValueError:
+        return False
 
 
 def as_design(policy: Any, X: Any) -> np.ndarray:

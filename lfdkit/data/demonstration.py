@@ -12,9 +12,11 @@ Names a design may ask for (``Dataset.design(inputs, outputs)``):
 * a channel name: that channel, sample by sample;
 * ``"t"``: the sample time in seconds;
 * ``"phase"``: ``s = (t - t0) / (t_end - t0)`` in ``[0, 1]`` (:func:`phase`);
-* an attr name: the constant repeated on every sample of the demonstration; a string
-  (categorical) attr is mapped to its index in a levels list (``levels={"letter": [...]}``,
-  default: the sorted distinct values in the dataset).
+* an attr name: the constant repeated on every sample of the demonstration. With a levels
+  list (``levels={"letter": [...]}``) the attr is categorical and every value, string or
+  number, is mapped to its index in the levels (:func:`level_index`: a number matches the level
+  written as it, ``2`` and ``2.0`` match ``"2"``); a string attr without levels uses the sorted
+  distinct values in the dataset; a number without levels is used as it is.
 
 Numerics only: this module imports numpy and nothing from the plumbing. Every problem with
 the data raises :class:`lfdkit.errors.DataError` naming the demonstration, the channel and
@@ -24,7 +26,7 @@ the sample index.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Union, overload
 
@@ -63,6 +65,32 @@ def phase(t: np.ndarray) -> np.ndarray:
     s = (t - t[0]) / span
     s[0], s[-1] = 0.0, 1.0  # exact end points despite rounding
     return s
+
+
+def level_index(value: object, levels: Sequence[str]) -> int | None:
+    """Index of ``value`` in the categorical ``levels``, or None when it matches none of them.
+
+    A string matches itself; a number matches the level written as it: an int by ``str``
+    (``2 -> "2"``), a float by ``repr`` (``0.5 -> "0.5"``) or, when integral, like an int
+    (``2.0 -> "2"`` or ``"2.0"``). Booleans match nothing. Numpy scalars count as Python ones.
+    """
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, str):
+        forms = [value]
+    elif isinstance(value, bool):
+        return None
+    elif isinstance(value, int):
+        forms = [str(value)]
+    elif isinstance(value, float):
+        forms = ([str(int(value))] if value.is_integer() else []) + [repr(value)]
+    else:
+        return None
+    levels = list(levels)
+    for form in forms:
+        if form in levels:
+            return levels.index(form)
+    return None
 
 
 def _first_nonfinite(a: np.ndarray) -> int | None:
@@ -203,8 +231,10 @@ class Demonstration:
     def column(self, key: str, levels: Sequence[str] | None = None) -> np.ndarray:
         """``(T,)`` float64 values of ``key``: a channel, ``"t"``, ``"phase"`` or an attr.
 
-        A numeric attr is repeated on every sample; a string attr is replaced by its index in
-        ``levels`` (required for string attrs here).
+        An attr is repeated on every sample. With ``levels`` (a categorical attr) its value,
+        string or number, is replaced by its index in ``levels`` (:func:`level_index`; a value
+        matching no level is a :class:`DataError`); without, a number is used as it is and a
+        string is an error.
         """
         if key == "t":
             return self.t
@@ -214,15 +244,18 @@ class Demonstration:
             return self.channels[key]
         if key in self.attrs:
             value = self.attrs[key]
-            if isinstance(value, str):
-                if levels is None:
-                    raise DataError(f"demonstration {self.name!r}: attr {key!r} is categorical "
-                                    f"({value!r}); give its levels")
+            if levels is not None:
                 levels = list(levels)
-                if value not in levels:
-                    raise DataError(f"demonstration {self.name!r}: attr {key!r}: value "
-                                    f"{value!r} is not one of the levels {levels}")
-                value = levels.index(value)
+                code = level_index(value, levels)
+                if code is None:
+                    hint = ("" if isinstance(value, str)
+                            else " (a number matches the level written as it, e.g. 2 -> '2')")
+                    raise DataError(f"demonstration {self.name!r}: categorical input {key!r}: attr value "
+                                    f"{value!r} is not one of the levels {levels}{hint}")
+                value = code
+            elif isinstance(value, str):
+                raise DataError(f"demonstration {self.name!r}: attr {key!r} is categorical "
+                                f"({value!r}); give its levels")
             return np.full(len(self), float(value))
         raise DataError(f"demonstration {self.name!r} has no channel or attr {key!r} "
                         f"(channels: {sorted(self.channels)}, attrs: {sorted(self.attrs)})")
@@ -274,6 +307,17 @@ class Demonstration:
     def __repr__(self) -> str:
         return (f"Demonstration(name={self.name!r}, T={len(self)}, "
                 f"channels={list(self.channels)}, attrs={self.attrs})")
+
+
+def _check_integers(demo: Demonstration, key: str, values: np.ndarray) -> None:
+    """Raise :class:`DataError` unless every value of the integer input ``key`` is integral."""
+    bad = np.flatnonzero(values != np.round(values))
+    if not bad.size:
+        return
+    i = int(bad[0])
+    where = (f"attr value {demo.attrs[key]!r}" if key in demo.attrs
+             else f"value {float(values[i])!r} at sample {i}")
+    raise DataError(f"demonstration {demo.name!r}: integer input {key!r} has the non-integer {where}")
 
 
 class Dataset(Sequence[Demonstration]):
@@ -351,15 +395,19 @@ class Dataset(Sequence[Demonstration]):
 
     # ------------------------------------------------------------------ design
     def design(self, inputs: Sequence[str], outputs: Sequence[str],
-               levels: Mapping[str, Sequence[str]] | None = None) -> tuple[np.ndarray, np.ndarray]:
+               levels: Mapping[str, Sequence[str]] | None = None,
+               integers: Collection[str] = ()) -> tuple[np.ndarray, np.ndarray]:
         """Stack the samples of all demonstrations into ``X (N, d)`` and ``Y (N, m)``.
 
         Args:
             inputs: ``d`` names, each a channel, ``"t"``, ``"phase"`` or an attr.
             outputs: ``m`` names, same rules (usually channels).
-            levels: for categorical (string) attrs, name -> ordered levels; a value maps to its
+            levels: for categorical attrs, name -> ordered levels; every value (a string, or a
+                number matching the level written as it, see :func:`level_index`) maps to its
                 index. Default for a string attr not listed: :meth:`attr_levels` of this dataset
                 (pass the levels explicitly when train and test sets must agree).
+            integers: names of ``inputs`` that must hold integers (integer variables): a
+                non-integral value is a :class:`DataError` naming the demonstration.
 
         Returns:
             ``X`` of shape ``(N, d)`` and ``Y`` of shape ``(N, m)``, float64, rows ordered
@@ -367,14 +415,16 @@ class Dataset(Sequence[Demonstration]):
         """
         if not self._demos:
             raise DataError("design: the dataset is empty")
-        return self._stack(list(inputs), levels), self._stack(list(outputs), levels)
+        return (self._stack(list(inputs), levels, frozenset(integers)),
+                self._stack(list(outputs), levels, frozenset()))
 
     def groups(self) -> np.ndarray:
         """``(N,)`` int: for each row of :meth:`design`, the index of its demonstration."""
         return np.concatenate([np.full(len(d), i) for i, d in enumerate(self._demos)]) \
             if self._demos else np.zeros(0, dtype=int)
 
-    def _stack(self, names: list[str], levels: Mapping[str, Sequence[str]] | None) -> np.ndarray:
+    def _stack(self, names: list[str], levels: Mapping[str, Sequence[str]] | None,
+               integers: frozenset[str]) -> np.ndarray:
         levels = dict(levels or {})
         for key in names:
             if key in levels:
@@ -382,7 +432,13 @@ class Dataset(Sequence[Demonstration]):
             first = next((d.attrs[key] for d in self._demos if key in d.attrs), None)
             if isinstance(first, str):
                 levels[key] = [str(v) for v in self.attr_levels(key)]
-        cols = [np.concatenate([d.column(k, levels.get(k)) for d in self._demos]) for k in names]
+        cols = []
+        for key in names:
+            parts = [d.column(key, levels.get(key)) for d in self._demos]
+            if key in integers:
+                for d, part in zip(self._demos, parts):
+                    _check_integers(d, key, part)
+            cols.append(np.concatenate(parts))
         if not cols:
             return np.zeros((self.n_samples, 0))
         return np.column_stack(cols)
@@ -455,4 +511,4 @@ class Dataset(Sequence[Demonstration]):
         return self.split([self._demos[i].name for i in sorted(test)])
 
 
-__all__ = ["AttrValue", "Dataset", "Demonstration", "RESERVED_NAMES", "UNIFORM_RTOL", "phase"]
+__all__ = ["AttrValue", "Dataset", "Demonstration", "RESERVED_NAMES", "UNIFORM_RTOL", "level_index", "phase"]

@@ -115,3 +115,108 @@ report: {plots: false}
     assert report["metrics"]["r2"] > 0.5
     policy = lfdkit.load_policy(tmp_path / "out" / "policy")
     assert policy.predict({"pose": np.zeros(6)}).mean.shape == (1, 1)
+
+
+def test_numeric_levels_accept_numbers_and_strings_alike() -> None:
+    """Levels written as numbers: 0 and "0" both name the level "0" (as in the training data);
+    numbers are then never read as level indices."""
+    flags = InputSchema([Variable("flag", "categorical", ("1", "0"))])
+    for value in (0, "0", 0.0, np.int64(0)):
+        assert flags.encode({"flag": value})[0, 0] == 1
+    np.testing.assert_array_equal(flags.encode({"flag": [1, 0, "1"]})[:, 0], [0, 1, 0])
+    sizes = InputSchema([Variable("size", "categorical", ("2", "4"))])
+    assert sizes.encode({"size": 4})[0, 0] == 1
+    with pytest.raises(DataError, match=r"1 is not one of the levels \['2', '4'\]"):
+        sizes.encode({"size": 1})  # not index 1 of the levels
+    with pytest.raises(DataError, match="is not one of the levels"):
+        flags.encode({"flag": True})
+    # levels that are not numbers still take their indices
+    assert SCHEMA.encode({"phase": 0.1, "size": 3, "letter": 1, "pose": np.zeros(6)})[0, 2] == 1
+    with pytest.raises(DataError, match="not a level or level index"):
+        SCHEMA.encode({"phase": 0.1, "size": 3, "letter": 2, "pose": np.zeros(6)})
+
+
+def test_schema_equality() -> None:
+    assert InputSchema.from_json(SCHEMA.to_json()) == SCHEMA
+    assert InputSchema([Variable("phase")]) != SCHEMA
+    assert InputSchema([Variable("letter", "categorical", ("G", "C"))]) != \
+        InputSchema([Variable("letter", "categorical", ("C", "G"))])
+
+
+def test_schema_design_maps_levels_and_checks_integers() -> None:
+    from lfdkit.data.demonstration import Dataset
+
+    t = np.linspace(0, 1, 3)
+    data = Dataset([Demonstration(name=f"d{i}", t=t, channels={"y": t}, attrs={"size": s, "flag": f})
+                    for i, (s, f) in enumerate([(2, 0), (3.0, 1)])])
+    schema = InputSchema([Variable("phase"), Variable("size", "integer"), Variable("flag", "categorical", ("1", "0"))])
+    X, Y = schema.design(data, ["y"])
+    np.testing.assert_array_equal(X[:, 1:], [[2, 1]] * 3 + [[3, 0]] * 3)
+    bad = Dataset([*data, Demonstration(name="odd", t=t, channels={"y": t}, attrs={"size": 2.5, "flag": 0})])
+    with pytest.raises(DataError, match="demonstration 'odd': integer input 'size'"):
+        schema.design(bad, ["y"])
+
+
+NUMERIC_TASK = """\
+name: flags
+demonstrations: {{type: files, paths: ["demos/*.npz"]}}
+inputs: [{{name: phase}}, {{name: {name}, type: {type}{levels}}}]
+outputs: [y]
+policy:
+  type: gp
+  optimize: false
+  noise: 0.0001
+  kernel:
+    type: product
+    kernels:
+      - {{type: se, lengthscale: 0.3, active_dims: [phase]}}
+      - {kernel}
+evaluate: {{protocol: none}}
+report: {{plots: false}}
+"""
+
+
+def _numeric_attr_task(tmp_path: Path, values: tuple, name: str = "flag", type_: str = "categorical",
+                       levels: list[str] | None = None) -> Path:
+    """Demonstrations y = +-sin(3 t): sign + for the first attr value, - for the second."""
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    for k, (value, sign) in enumerate(zip(values, (1.0, -1.0))):
+        t = np.linspace(0, 1, 30)
+        write_npz(Demonstration(name=f"d{k}", t=t, channels={"y": sign * np.sin(3 * t)}, attrs={name: value}),
+                  folder / f"d{k}.npz")
+    kernel = ("{type: compound_symmetry, active_dims: [%s]}" % name if type_ == "categorical"
+              else "{type: se, lengthscale: 1.0, active_dims: [%s]}" % name)
+    (tmp_path / "task.yaml").write_text(NUMERIC_TASK.format(
+        name=name, type=type_, kernel=kernel, levels=", levels: [%s]" % ", ".join(f'"{v}"' for v in levels)
+        if levels else ""))
+    return tmp_path / "task.yaml"
+
+
+@pytest.mark.parametrize("values, levels", [((0, 1), ["1", "0"]), ((2, 4), ["2", "4"]), ((4.0, 2), ["2", "4"])])
+def test_numeric_categorical_attr_uses_the_levels(tmp_path: Path, values: tuple, levels: list[str]) -> None:
+    """A categorical input whose attr is numeric is coded through its levels when learning, and
+    predicts from the number or its string alike."""
+    lfdkit.run(_numeric_attr_task(tmp_path, values, levels=levels), out=tmp_path / "out")
+    policy = lfdkit.load_policy(tmp_path / "out" / "policy")
+    s = np.array([0.5])
+    up, down = np.sin(1.5), -np.sin(1.5)
+    for value, expected in zip(values, (up, down)):
+        as_string = str(int(value))
+        for v in (value, as_string):
+            assert policy.predict({"phase": s, "flag": v}).mean[0, 0] == pytest.approx(expected, abs=0.02)
+
+
+def test_numeric_attr_outside_the_levels_is_a_data_error(tmp_path: Path) -> None:
+    task = _numeric_attr_task(tmp_path, (2, 3), levels=["2", "4"])
+    with pytest.raises(DataError, match=r"demonstration 'd1': categorical input 'flag': attr value 3 is not one "
+                                        r"of the levels \['2', '4'\]"):
+        lfdkit.run(task, out=tmp_path / "out")
+
+
+@pytest.mark.xfail(strict=True, reason="RunContext.design (lfdkit/pipeline.py) must build the design with "
+                                       "InputSchema.design, which checks integer inputs")
+def test_non_integer_attr_on_an_integer_input_fails_the_run(tmp_path: Path) -> None:
+    task = _numeric_attr_task(tmp_path, (2, 2.5), name="size", type_="integer")
+    with pytest.raises(DataError, match="demonstration 'd1': integer input 'size'"):
+        lfdkit.run(task, out=tmp_path / "out")

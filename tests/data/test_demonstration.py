@@ -131,3 +131,49 @@ def test_uniform_times_give_bit_identical_phases():
     np.testing.assert_array_equal(a.phase, b.phase)
     c = Demonstration("c", [0.0, 0.1, 0.3, 0.4], {"x": np.zeros(4)})  # non-uniform
     np.testing.assert_allclose(c.phase, [0, 0.25, 0.75, 1])
+
+
+def test_level_index_matches_numbers_by_their_written_form():
+    from lfdkit.data.demonstration import level_index
+
+    assert level_index("0", ["1", "0"]) == 1
+    assert level_index(0, ["1", "0"]) == 1
+    assert level_index(np.int64(4), ["2", "4"]) == 1
+    assert level_index(2.0, ["2", "4"]) == 0  # an integral float matches the int level
+    assert level_index(2.0, ["2.0"]) == 0
+    assert level_index(0.5, ["0.5"]) == 0
+    assert level_index(2.5, ["2", "3"]) is None
+    assert level_index(True, ["1", "True"]) is None  # booleans are no levels
+    assert level_index("G", ["C"]) is None
+
+
+def test_numeric_attrs_map_through_the_given_levels():
+    """A numeric attr with levels is categorical like a string attr: its value's level index,
+    not the number itself (flag=0 with levels ["1", "0"] is code 1)."""
+    ds = Dataset([demo("a", T=3, flag=0), demo("b", T=2, flag=1)])
+    X, _ = ds.design(["flag"], ["x"], levels={"flag": ["1", "0"]})
+    np.testing.assert_array_equal(X[:, 0], [1, 1, 1, 0, 0])
+    X, _ = ds.design(["flag"], ["x"])  # no levels: the number as it is
+    np.testing.assert_array_equal(X[:, 0], [0, 0, 0, 1, 1])
+    ds = Dataset([demo("a", T=2, size=2), demo("b", T=2, size=4.0), demo("c", T=2, size=0.5)])
+    X, _ = ds.design(["phase", "size"], ["x"], levels={"size": ["2", "4", "0.5"]})
+    np.testing.assert_array_equal(X[:, 1], [0, 0, 1, 1, 2, 2])
+    np.testing.assert_array_equal(ds[1].column("size", ["2", "4", "0.5"]), [1, 1])
+    with pytest.raises(DataError, match=r"demonstration 'b': categorical input 'size': attr value 4\.0 is not "
+                                        r"one of the levels \['2', '0\.5'\]"):
+        ds.design(["size"], ["x"], levels={"size": ["2", "0.5"]})
+
+
+def test_integer_inputs_must_hold_integers():
+    ok = Dataset([demo("a", T=3, size=2), demo("b", T=3, size=3.0)])
+    X, _ = ok.design(["phase", "size"], ["x"], integers=["size"])
+    np.testing.assert_array_equal(X[:, 1], [2, 2, 2, 3, 3, 3])
+    bad = Dataset([demo("a", T=3, size=2), demo("b", T=3, size=2.5)])
+    with pytest.raises(DataError, match="demonstration 'b': integer input 'size' has the non-integer attr value 2.5"):
+        bad.design(["phase", "size"], ["x"], integers=["size"])
+    assert bad.design(["size"], ["x"])[0][-1, 0] == 2.5  # not an integer input: as it is
+    t = np.arange(3.0)
+    chan = Dataset([Demonstration("c", t, {"k": [1.0, 2.0, 2.25], "x": t})])
+    with pytest.raises(DataError, match=r"demonstration 'c': integer input 'k' has the non-integer value 2\.25 "
+                                        r"at sample 2"):
+        chan.design(["k"], ["x"], integers=["k"])
