@@ -206,11 +206,11 @@ INPUTS_FILE = "inputs.json"
 
 
 def save_policy(policy: Any, directory: Path) -> None:
-    """``policy.save(directory)`` plus its typed inputs (``inputs.json``) when it has them."""
-    policy.save(directory)
-    schema = getattr(policy, "input_schema", None)
-    if schema is not None:
-        (directory / INPUTS_FILE).write_text(json.dumps(schema.to_json(), indent=2) + "\n", encoding="utf-8")
+    """``policy.save(directory)`` plus its typed inputs (``inputs.json``) when it has them
+    (:func:`lfdkit.persist.save_policy`, the writer ``Policy.save`` uses too)."""
+    from lfdkit.persist import save_policy as _save
+
+    _save(policy, directory)
 
 
 def _adapt(ctx: RunContext) -> None:

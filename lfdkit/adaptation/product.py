@@ -8,6 +8,9 @@ others are not, the product follows it.
 ``joint=False`` (default) multiplies each query point's marginal distributions (the result does
 not depend on which other points are queried); ``joint=True`` multiplies the full predictive
 distributions over the query set (``predict`` then needs ``full_cov`` from every policy).
+
+The combined policy takes the ``input_schema`` of its policies (they must agree where they have
+one), so that it predicts from a mapping ``{input name: values}`` like the base policies.
 """
 
 from __future__ import annotations
@@ -18,6 +21,9 @@ from typing import Any
 import numpy as np
 
 from lfdkit.adaptation.gaussian import gaussian_product
+from lfdkit.errors import DataError
+from lfdkit.inputs import InputSchema
+from lfdkit.policies.base import query_design
 from lfdkit.policies.gp import Prediction
 
 
@@ -41,20 +47,35 @@ class PolicyProduct:
         return ProductPolicy([copy.deepcopy(p) for p in policies], joint=self.joint)
 
 
+def common_schema(policies: list[Any]) -> InputSchema | None:
+    """The ``input_schema`` of the first of ``policies`` that has one (None if none has);
+    a policy with a different schema is a :class:`DataError`."""
+    schemas = [(i, s) for i, p in enumerate(policies) if (s := getattr(p, "input_schema", None)) is not None]
+    if not schemas:
+        return None
+    first, schema = schemas[0]
+    for i, other in schemas[1:]:
+        if other != schema:
+            raise DataError(f"product: policy {i} has the inputs {other.to_json()}, policy {first} "
+                            f"{schema.to_json()}; combined policies must share their inputs")
+    return schema
+
+
 class ProductPolicy:
-    """The combined policy (6.94-6.96). ``predict(Xs, full_cov=False) -> Prediction``."""
+    """The combined policy (6.94-6.96). ``predict(Xs, full_cov=False) -> Prediction``; ``Xs`` may
+    be a mapping name -> values, encoded with ``input_schema`` (:func:`common_schema`)."""
 
     def __init__(self, policies: list[Any], joint: bool = False):
         self.policies = policies
         self.joint = joint
+        self.input_schema: InputSchema | None = common_schema(policies)
 
     @property
     def is_fitted(self) -> bool:
         return True
 
     def predict(self, Xs: Any, full_cov: bool = False) -> Prediction:
-        Xs = np.asarray(Xs, dtype=np.float64)
-        Xs = Xs[:, None] if Xs.ndim == 1 else Xs
+        Xs = query_design(self, Xs)  # a mapping name -> values uses the input schema
         preds = [p.predict(Xs, full_cov=self.joint) for p in self.policies]
         n, m = preds[0].mean.shape
         mean = np.empty((n, m))

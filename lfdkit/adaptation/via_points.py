@@ -16,6 +16,9 @@ correlation, of the task uncertainty), everywhere nearby. Nothing is refitted.
 ``sigma_v^2(x)`` (log-linear interpolation over input column 0, evaluated at the via-points),
 which the thesis recommends so that the adapted mean has no peaks. An output of a via-point
 given as NaN is left unconstrained (constrain x and z but not theta, say).
+
+The adapted policy keeps the ``input_schema`` of the policy it adapts, so that, like the base
+policies, it predicts from a mapping ``{input name: values}`` as well as from an array.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from lfdkit.adaptation.gaussian import condition
+from lfdkit.inputs import InputSchema
+from lfdkit.policies.base import query_design
 from lfdkit.policies.gp import Prediction
 from lfdkit.uncertainty.correlation import WhiteCorrelation
 
@@ -93,12 +98,14 @@ class ViaPointPolicy:
     ``predict(Xs, full_cov=False)`` gives a :class:`~lfdkit.policies.gp.Prediction` whose
     ``var``/``cov`` is the adapted predictive (co)variance; after conditioning on the policy
     value the split into latent and task uncertainty no longer applies, so ``latent_var`` holds
-    the same values and ``noise_var`` zeros. Can itself be adapted again.
+    the same values and ``noise_var`` zeros. ``Xs`` may be a mapping name -> values, encoded
+    with ``input_schema`` (the base policy's). Can itself be adapted again.
     """
 
     def __init__(self, base: Any, via: ViaPoints):
         self.base = base
         self.via = via
+        self.input_schema: InputSchema | None = getattr(base, "input_schema", None)
 
     @property
     def is_fitted(self) -> bool:
@@ -113,7 +120,7 @@ class ViaPointPolicy:
         return self.via.outputs.shape[1]
 
     def predict(self, Xs: Any, full_cov: bool = False) -> Prediction:
-        Xs = _as_2d(Xs, "Xs")
+        Xs = query_design(self, Xs)  # a mapping name -> values uses the input schema
         n = Xs.shape[0]
         v = self.via
         # a query at a via-point input is the same random variable pi(x_v) (6.80): predict the

@@ -1,6 +1,9 @@
 """What the exact GP policies (:mod:`~lfdkit.policies.gp`, :mod:`~lfdkit.policies.derivative`,
 :mod:`~lfdkit.policies.lmc`) share: the optimiser settings, the training data and output
-standardisation, query checks and the save/load boilerplate."""
+standardisation, query checks and the save/load boilerplate.
+
+:func:`query_design` (query inputs as a checked design matrix, a mapping encoded with the
+policy's ``input_schema``) is shared with the adapted policies of :mod:`lfdkit.adaptation`."""
 
 from __future__ import annotations
 
@@ -13,7 +16,8 @@ import torch
 
 from lfdkit.gp.optimize import maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
-from lfdkit.inputs import as_design
+from lfdkit.inputs import InputSchema, as_design
+from lfdkit.persist import saves_input_schema
 
 
 def as_2d(a: np.ndarray, name: str, cols: int | None = None, nan_marks: str | None = None) -> np.ndarray:
@@ -29,6 +33,12 @@ def as_2d(a: np.ndarray, name: str, cols: int | None = None, nan_marks: str | No
     if cols is not None and a.shape[1] != cols:
         raise ValueError(f"{name} must have {cols} columns, got {a.shape[1]}")
     return a
+
+
+def query_design(policy: Any, Xs: Any) -> np.ndarray:
+    """Query inputs of ``policy`` as a finite (n*, d) design matrix: an array as it is ((n*,)
+    is one column), a mapping name -> values encoded with ``policy.input_schema``."""
+    return as_2d(as_design(policy, Xs), "Xs")
 
 
 def pack_raw(params: Iterable[Parameter]) -> np.ndarray:
@@ -59,6 +69,15 @@ class GPPolicyBase:
 
     type_name = ""
     _label = ""
+    #: typed inputs (set by the pipeline, restored by ``lfdkit.load_policy``): lets ``predict``
+    #: take a mapping name -> values; ``save`` writes it to ``inputs.json``
+    input_schema: InputSchema | None = None
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """A subclass's own ``save`` also writes the input schema (:func:`lfdkit.persist.saves_input_schema`)."""
+        super().__init_subclass__(**kwargs)
+        if "save" in cls.__dict__:
+            cls.save = saves_input_schema(cls.__dict__["save"])  # type: ignore[attr-defined]
 
     def __init__(
         self,
@@ -144,7 +163,7 @@ class GPPolicyBase:
         """Checked query inputs Xs (n*, d) and the extra noise variances at them (n*, m)."""
         if not self.is_fitted:
             raise RuntimeError(f"{self._label}.predict before fit")
-        Xs = as_2d(as_design(self, Xs), "Xs")  # a mapping name -> values uses the input schema
+        Xs = query_design(self, Xs)  # a mapping name -> values uses the input schema
         if Xs.shape[1] != self.input_dim:
             raise ValueError(f"Xs has {Xs.shape[1]} columns, the policy was fitted on {self.input_dim}")
         ns, m = Xs.shape[0], self.output_dim

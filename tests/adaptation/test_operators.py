@@ -9,6 +9,7 @@ import torch
 import lfdkit
 from lfdkit.adaptation.product import ProductPolicy
 from lfdkit.adaptation.via_points import ViaPointPolicy, ViaPoints
+from lfdkit.errors import DataError
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -138,3 +139,56 @@ def test_via_points_variance_shapes():
         ViaPoints([[0.1], [0.2]], [[1.0, 2.0], [3.0, 4.0]], variance=[1e-3, 1e-2, 1.0])
     with pytest.raises(ValueError):
         ViaPoints([[0.1]], [[1.0, 2.0]], variance=0.0)
+
+
+def _policy_with_inputs(tmp_path):
+    """A GP over (phase, letter) saved with its typed inputs and loaded back (as after ``lfdkit run``)."""
+    from lfdkit.inputs import InputSchema, Variable
+    from lfdkit.pipeline import save_policy
+
+    s = np.linspace(0, 1, 15)
+    X = np.vstack([np.column_stack([s, np.zeros(15)]), np.column_stack([s, np.ones(15)])])
+    Y = np.column_stack([np.where(X[:, 1] == 0, 1.0, -1.0) * np.sin(3 * X[:, 0]), np.cos(3 * X[:, 0])])
+    spec = {"type": "gp", "kernel": {"type": "se", "lengthscale": [0.2, 1.0], "variance": 1.0},
+            "noise": 0.01, "optimize": False, "normalize_y": False}
+    pol = lfdkit.build("policy", spec).fit(X, Y)
+    pol.input_schema = InputSchema([Variable("phase"), Variable("letter", "categorical", ("C", "G"))])
+    save_policy(pol, tmp_path / "policy")
+    return lfdkit.load_policy(tmp_path / "policy")
+
+
+def test_adapted_policies_take_mappings_like_the_base_policy(tmp_path):
+    from lfdkit.adaptation.product import PolicyProduct
+
+    pol = _policy_with_inputs(tmp_path)
+    s = np.linspace(0, 1, 7)
+    mapping = {"phase": s, "letter": "G"}
+    array = np.column_stack([s, np.ones(7)])
+    via = ViaPoints([[0.5, 1.0]], [[2.0, np.nan]], variance=1e-8).apply(pol)
+    assert via.input_schema == pol.input_schema
+    a, b = via.predict(mapping, full_cov=True), via.predict(array, full_cov=True)
+    np.testing.assert_array_equal(a.mean, b.mean)
+    np.testing.assert_array_equal(a.cov, b.cov)
+    assert via.predict({"phase": [0.5], "letter": "G"}).mean[0, 0] == pytest.approx(2.0, abs=1e-3)
+    twice = ViaPoints([[0.2, 0.0]], [[np.nan, 0.5]], variance=1e-8).apply(via)  # chained
+    assert twice.predict({"phase": [0.2], "letter": "C"}).mean[0, 1] == pytest.approx(0.5, abs=1e-3)
+    product = PolicyProduct().apply(pol, via)
+    assert product.input_schema == pol.input_schema
+    np.testing.assert_array_equal(product.predict(mapping).mean, product.predict(array).mean)
+    # the schema comes from the first policy that has one
+    bare = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se", "lengthscale": [0.2, 1.0]},
+                                   "optimize": False}).fit(array, np.zeros((7, 2)))
+    assert PolicyProduct().apply(bare, pol).input_schema == pol.input_schema
+    with pytest.raises(DataError, match="no input schema"):
+        ViaPoints([[0.5, 1.0]], [[2.0, 0.0]]).apply(bare).predict(mapping)
+
+
+def test_product_of_policies_with_different_inputs_is_an_error(tmp_path):
+    from lfdkit.adaptation.product import PolicyProduct
+    from lfdkit.inputs import InputSchema, Variable
+
+    pol = _policy_with_inputs(tmp_path)
+    other = _policy_with_inputs(tmp_path / "other")
+    other.input_schema = InputSchema([Variable("phase"), Variable("letter", "categorical", ("G", "C"))])
+    with pytest.raises(DataError, match="policy 1 has the inputs .* must share their inputs"):
+        PolicyProduct().apply(pol, other)

@@ -127,3 +127,32 @@ def test_not_positive_definite_is_a_typed_error_with_a_message():
 def test_fixed_noise_stays_and_fit_info_reports_it():
     pol = GPPolicy(SE(1.0), noise=0.2, noise_fixed=True, restarts=0).fit(X, Y[:, 0])
     assert pol.fit_info["outputs"][0]["noise"] == pytest.approx(0.2, rel=1e-14)
+
+
+def test_save_writes_the_input_schema_and_load_restores_it(tmp_path):
+    """Policy.save writes the typed inputs like the pipeline does: load -> save -> load still
+    predicts from a mapping; a policy without inputs saved over it leaves none behind."""
+    from lfdkit.errors import DataError
+    from lfdkit.inputs import InputSchema, Variable
+
+    INPUTS_FILE = "inputs.json"
+    schema = InputSchema([Variable("phase"), Variable("size", "integer")])
+    pol = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se", "lengthscale": [1.0, 2.0]},
+                                  "optimize": False}).fit(X, Y)
+    pol.input_schema = schema
+    pol.save(tmp_path / "a")
+    assert json.loads((tmp_path / "a" / INPUTS_FILE).read_text()) == schema.to_json()
+    lfdkit.load_policy(tmp_path / "a").save(tmp_path / "b")
+    for again in (lfdkit.load_policy(tmp_path / "b"), GPPolicy.load(tmp_path / "b")):
+        assert again.input_schema == schema
+        s = np.linspace(0, 5, 4)
+        from_mapping = again.predict({"phase": s, "size": 3})
+        from_array = pol.predict(np.column_stack([s, np.full(4, 3.0)]))
+        np.testing.assert_array_equal(from_mapping.mean, from_array.mean)
+    plain = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se"}, "optimize": False}).fit(X, Y)
+    plain.save(tmp_path / "b")
+    assert not (tmp_path / "b" / INPUTS_FILE).exists()
+    assert lfdkit.load_policy(tmp_path / "b").input_schema is None
+    (tmp_path / "b" / INPUTS_FILE).write_text(json.dumps([{"name": "phase"}]))
+    with pytest.raises(DataError, match=r"the inputs \['phase'\] take 1 columns but the policy was fitted on 2"):
+        lfdkit.load_policy(tmp_path / "b")
