@@ -16,6 +16,8 @@ hyperparameters by autograd) for the kernels that have a *derivative rule* in
 ``constant``, and ``sum``/``product``/``anova`` (6.75) of those), honouring every kernel's ``active_dims``: a
 kernel that does not see column i has zero derivative in x_i, so e.g. ``SE(phase) * K(letter)``
 works whatever K is. A plugin kernel can add its rule with :func:`register_derivative_rule`.
+:func:`derivative_problems` tells, without data, whether (and why not) a kernel can be
+differentiated with respect to a column, e.g. when a derivative policy is built.
 
 For r^2 = sum_c (x_c - x'_c)^2 / l_c^2 and tau = x - x', the stationary kernels used here have
 ``dk/dx'_j = a(r) tau_j / l_j^2`` and
@@ -52,6 +54,7 @@ from typing import Callable, Sequence
 import numpy as np
 import torch
 
+from lfdkit.errors import DataError
 from lfdkit.gp.exact import ExactGP, LatentPrediction
 from lfdkit.gp.kernels.base import Kernel, as_tensor
 from lfdkit.gp.params import DTYPE, Parameter
@@ -60,16 +63,35 @@ from lfdkit.gp.params import DTYPE, Parameter
 VALUE = -1
 
 Rule = Callable[[Kernel, torch.Tensor, torch.Tensor, "int | None", "int | None"], torch.Tensor]
+Check = Callable[[Kernel], "str | None"]
 
 #: type_name -> rule(kernel, A, B, i, j): d^[i]_x d^[j]_x' k(A, B), with A (n1, c), B (n2, c)
 #: already restricted to the kernel's active_dims and i, j local column indices (None: no
 #: derivative on that side). The dispatcher only calls a rule with i or j not None.
 DERIVATIVE_RULES: dict[str, Rule] = {}
 
+#: type_name -> check(kernel): why this kernel of a type with a rule still has no derivative
+#: (e.g. Matérn with nu != 2.5), or None; used by :func:`derivative_problems`.
+DERIVATIVE_CHECKS: dict[str, Check] = {}
 
-def register_derivative_rule(type_name: str, rule: Rule) -> None:
-    """Declare how kernels of ``type_name`` are differentiated (see :data:`DERIVATIVE_RULES`)."""
+
+def register_derivative_rule(type_name: str, rule: Rule, check: Check | None = None) -> None:
+    """Declare how kernels of ``type_name`` are differentiated (see :data:`DERIVATIVE_RULES`);
+    ``check(kernel)`` tells which settings of such a kernel the rule cannot differentiate
+    (a message, or None; see :data:`DERIVATIVE_CHECKS`)."""
     DERIVATIVE_RULES[type_name] = rule
+    if check is not None:
+        DERIVATIVE_CHECKS[type_name] = check
+    else:
+        DERIVATIVE_CHECKS.pop(type_name, None)
+
+
+def supported_kernels() -> str:
+    """The kernel types that have a derivative rule, for messages."""
+    plain = [n for n in sorted(DERIVATIVE_RULES) if DERIVATIVE_RULES[n] not in _COMPOSITE_RULES]
+    plain = [f"{n} (nu = 2.5 only)" if n == "matern" else n for n in plain]
+    composite = [n for n in sorted(DERIVATIVE_RULES) if DERIVATIVE_RULES[n] in _COMPOSITE_RULES]
+    return f"{', '.join(plain)}" + (f", and {'/'.join(composite)} of them" if composite else "")
 
 
 def _columns(kernel: Kernel, ncols: int) -> list[int]:
@@ -113,14 +135,47 @@ def derivative_cov(kernel: Kernel, X1: torch.Tensor, X2: torch.Tensor, i: int | 
         return torch.zeros((X1.shape[0], X2.shape[0]), dtype=DTYPE)
     rule = DERIVATIVE_RULES.get(kernel.type_name)
     if rule is None:
-        supported = ", ".join(sorted(DERIVATIVE_RULES))
         raise NotImplementedError(
             f"kernel {kernel.type_name or type(kernel).__name__!r} has no derivative rule, so it cannot be used "
-            f"with derivative observations/predictions on the input columns it sees; supported: {supported} "
-            f"(matern with nu=2.5 only); restrict it with active_dims or register a rule "
+            f"with derivative observations/predictions on the input columns it sees; supported: "
+            f"{supported_kernels()}; restrict it with active_dims or register a rule "
             f"(lfdkit.gp.derivatives.register_derivative_rule)"
         )
     return rule(kernel, kernel._select(X1), kernel._select(X2), li, lj)
+
+
+def derivative_problems(kernel: Kernel, dim: int, path: str = "kernel") -> list[str]:
+    """Why derivatives of ``kernel`` with respect to input column ``dim`` cannot be formed: one
+    message per sub-kernel that sees that column and has no derivative rule (or a setting its rule
+    does not cover, e.g. Matérn nu = 1.5); empty when :func:`derivative_cov` can form them.
+
+    Follows the dispatch of :func:`derivative_cov` (``active_dims`` at every level, the children
+    of ``sum``/``product``/``anova``) without evaluating the kernel, so it needs no data: a kernel
+    without ``active_dims`` sees every column, whatever their number. ``path`` names the kernel
+    in the messages (its children as ``path.kernels[i]``).
+    """
+    name = kernel.type_name or type(kernel).__name__
+    where = f"{path} ({name})"
+    if kernel.active_dims is not None:
+        cols = list(kernel.active_dims)
+        if dim not in cols:
+            return []  # does not see the column: zero derivative
+        if cols.count(dim) > 1:
+            return [f"{where}: its active_dims repeat column {dim}"]
+        dim = cols.index(dim)
+    rule = DERIVATIVE_RULES.get(kernel.type_name)
+    if rule is None:
+        return [f"{where} has no derivative rule"]
+    check = DERIVATIVE_CHECKS.get(kernel.type_name)
+    reason = check(kernel) if check is not None else None
+    if reason:
+        return [f"{where}: {reason}"]
+    if rule in _COMPOSITE_RULES:
+        if rule is _multilinear_rule and getattr(kernel, "_combine", None) is None:
+            return [f"{where} has no _combine for the multilinear derivative rule"]
+        return [p for i, child in enumerate(kernel.children())
+                for p in derivative_problems(child, dim, f"{path}.kernels[{i}]")]
+    return []
 
 
 def derivative_cov_diag(kernel: Kernel, X: torch.Tensor, i: int | None, j: int | None, chunk: int = 256) -> torch.Tensor:
@@ -275,8 +330,20 @@ def _multilinear_rule(kernel: Kernel, A: torch.Tensor, B: torch.Tensor, i: int |
     return out
 
 
-for _name in ("se", "matern", "rq"):
+def _matern_check(kernel: Kernel) -> str | None:
+    nu = getattr(kernel, "nu", None)
+    if nu == 2.5:
+        return None
+    return (f"Matérn nu = {nu} is {'not mean-square differentiable' if nu == 0.5 else 'differentiable only once'}"
+            f" (derivatives need nu = 2.5)")
+
+
+#: the rules that differentiate a kernel through its children (checked recursively)
+_COMPOSITE_RULES: tuple[Rule, ...] = (_sum_rule, _product_rule, _multilinear_rule)
+
+for _name in ("se", "rq"):
     register_derivative_rule(_name, _stationary_rule)
+register_derivative_rule("matern", _stationary_rule, check=_matern_check)
 register_derivative_rule("constant", _constant_rule)
 register_derivative_rule("linear", _linear_rule)
 register_derivative_rule("sum", _sum_rule)
@@ -476,7 +543,13 @@ class DerivativeGP(ExactGP):
             return {"mean": mean.numpy().copy(), "cov": cov.numpy()}
 
 
-def time_to_input_derivative(dydt: np.ndarray, t: np.ndarray, u: np.ndarray) -> np.ndarray:
+class InputNotIncreasingError(DataError, ValueError):
+    """The input derivatives refer to is not strictly increasing along a demonstration (a
+    :class:`~lfdkit.errors.DataError`, and a ``ValueError`` as before)."""
+
+
+def time_to_input_derivative(dydt: np.ndarray, t: np.ndarray, u: np.ndarray, *,
+                             demonstration: str | None = None, input_name: str | None = None) -> np.ndarray:
     """Chain rule for derivative data: dy/du = dy/dt * dt/du, per sample.
 
     Args:
@@ -486,6 +559,11 @@ def time_to_input_derivative(dydt: np.ndarray, t: np.ndarray, u: np.ndarray) -> 
         u: (T,) the policy input the derivative must refer to, strictly increasing: the phase
             s = (t - t0) / T of the demonstration (then dt/du = T exactly on a uniform grid),
             the common phase of aligned demonstrations, or the time itself (dt/du = 1).
+        demonstration, input_name: the demonstration's name and the task input u is (the
+            ``derivatives.wrt`` of a task file), named in the error.
+
+    Raises:
+        InputNotIncreasingError: u is not strictly increasing (a :class:`DataError`).
 
     Returns:
         dy/du with the shape of ``dydt`` (units of y per unit of u), dt/du by ``np.gradient``
@@ -496,14 +574,22 @@ def time_to_input_derivative(dydt: np.ndarray, t: np.ndarray, u: np.ndarray) -> 
     v = np.asarray(dydt, dtype=np.float64)
     if t.shape != u.shape or v.shape[0] != t.shape[0] or t.size < 2:
         raise ValueError(f"dydt {v.shape}, t {t.shape} and u {u.shape} need the same number (>= 2) of samples")
-    if np.any(np.diff(u) <= 0):
-        raise ValueError("the input u must be strictly increasing along the demonstration (dt/du is undefined otherwise)")
+    steps = np.diff(u)
+    if np.any(steps <= 0):
+        k = int(np.flatnonzero(steps <= 0)[0])
+        what = "the input u" if input_name is None else f"input {input_name!r}"
+        demo = "the demonstration" if demonstration is None else f"demonstration {demonstration!r}"
+        raise InputNotIncreasingError(
+            f"derivatives: {what} must be strictly increasing along {demo} to convert its time derivatives "
+            f"(dt/du is undefined otherwise), but it goes from {u[k]:.6g} to {u[k + 1]:.6g} at samples {k}-{k + 1}; "
+            f"take the derivatives with respect to an input that increases (e.g. the phase)"
+        )
     dtdu = np.gradient(t, u)
     return v * (dtdu[:, None] if v.ndim == 2 else dtdu)
 
 
 __all__ = [
-    "DERIVATIVE_RULES", "VALUE", "DerivativeGP", "DerivativeKernel", "augment", "depends_on", "derivative_cov",
-    "derivative_cov_diag",
-    "register_derivative_rule", "time_to_input_derivative",
+    "DERIVATIVE_CHECKS", "DERIVATIVE_RULES", "VALUE", "DerivativeGP", "DerivativeKernel", "InputNotIncreasingError",
+    "augment", "depends_on", "derivative_cov", "derivative_cov_diag", "derivative_problems",
+    "register_derivative_rule", "supported_kernels", "time_to_input_derivative",
 ]

@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from lfdkit.gp.derivatives import VALUE, DerivativeGP
+from lfdkit.errors import SpecError
+from lfdkit.gp.derivatives import VALUE, DerivativeGP, derivative_problems, supported_kernels
 from lfdkit.gp.kernels.base import Kernel
 from lfdkit.gp.optimize import combine_results, maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
@@ -33,12 +34,27 @@ from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, 
 from lfdkit.policies.gp import Prediction, output_fit_info, summed_fit_info
 
 
+def _check_kernel(kernel: Kernel, dim: int) -> None:
+    """A :class:`SpecError` when ``kernel`` cannot be differentiated with respect to input column
+    ``dim`` (checked when the policy is built, and again when ``fit`` sets another column)."""
+    problems = derivative_problems(kernel, dim)
+    if problems:
+        raise SpecError([
+            f"gp_derivative policy setting 'kernel': derivatives with respect to input column {dim} "
+            f"(derivative_dim) need a kernel with derivatives on that column, but {'; '.join(problems)}. "
+            f"Kernels with derivatives: {supported_kernels()}; a kernel without them may act on the other "
+            f"input columns only (active_dims)"
+        ])
+
+
 class DerivativeGPPolicy(GPPolicyBase):
     """Exact GP policy with derivative observations and derivative predictions.
 
     Args:
         kernel: covariance function (copied per output); needs derivative rules in the column
-            ``derivative_dim`` (built in: se, matern nu=2.5, rq, linear, constant, sum, product, anova).
+            ``derivative_dim`` (built in: se, matern nu=2.5, rq, linear, constant, sum, product, anova),
+            else a :class:`~lfdkit.errors.SpecError` when the policy is built (or when ``fit``'s
+            ``derivative_dim`` names a column the kernel cannot differentiate).
         noise: value noise variance (standardised units if ``normalize_y``); start value.
         derivative_noise: derivative noise variance (standardised units per input unit, squared).
         derivative_dim: input column the derivative observations/predictions refer to.
@@ -74,6 +90,7 @@ class DerivativeGPPolicy(GPPolicyBase):
         super().__init__(optimize, restarts, normalize_y, replication, seed, maxiter, noise_bounds, noise_fixed)
         if int(derivative_dim) < 0:
             raise ValueError("derivative_dim must be an input column >= 0")
+        _check_kernel(kernel, int(derivative_dim))
         self.kernel = kernel
         self.noise = float(noise)
         self.derivative_noise = float(derivative_noise)
@@ -176,6 +193,7 @@ class DerivativeGPPolicy(GPPolicyBase):
         if derivative_dim is not None:
             if int(derivative_dim) < 0:
                 raise ValueError("derivative_dim must be an input column >= 0")
+            _check_kernel(self.kernel, int(derivative_dim))
             self.derivative_dim = int(derivative_dim)
         self._setup(X, Y, dY, dX, noise_var)
         assert self._X is not None and self._Y is not None

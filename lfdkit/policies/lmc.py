@@ -20,6 +20,7 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 
+from lfdkit.errors import SpecError
 from lfdkit.gp.kernels.base import Kernel
 from lfdkit.gp.multioutput import LMCGP, LMCKernel, init_from_data
 from lfdkit.inputs import as_design
@@ -59,6 +60,10 @@ class LMCPolicy(GPPolicyBase):
         optimize, restarts, normalize_y, replication, seed, maxiter, noise_bounds, noise_fixed:
             as :class:`lfdkit.policies.gp.GPPolicy`.
         kappa_bounds: bounds of the kappa_q entries.
+
+    Sizes that do not fit the number of outputs (``noise``, ``L``, ``kappa``) are a
+    :class:`~lfdkit.errors.SpecError` naming the setting, when built (against the ``kappa`` of
+    ``coregionalization``) or at ``fit`` (against the columns of Y).
     """
 
     type_name = "lmc"
@@ -88,7 +93,12 @@ class LMCPolicy(GPPolicyBase):
         self.noise = [float(v) for v in np.atleast_1d(np.asarray(noise, dtype=np.float64))]
         self.coregionalization = None if coregionalization is None else [dict(c) for c in coregionalization]
         if self.coregionalization is not None and len(self.coregionalization) != len(self.kernels):
-            raise ValueError(f"coregionalization has {len(self.coregionalization)} entries for {len(self.kernels)} kernels")
+            raise SpecError([f"lmc policy setting 'coregionalization': {len(self.coregionalization)} entries given "
+                             f"for {len(self.kernels)} kernels; expected {len(self.kernels)} (one per latent kernel)"])
+        if self.coregionalization:  # the number of outputs the values are for, known before the data
+            sizes = {len(np.atleast_1d(c.get("kappa", []))) for c in self.coregionalization}
+            if len(sizes) == 1:
+                self._check_sizes(sizes.pop(), "as many as each coregionalization kappa has")
         self.kappa_bounds = (float(kappa_bounds[0]), float(kappa_bounds[1]))
         self.gp: LMCGP | None = None
 
@@ -131,9 +141,7 @@ class LMCPolicy(GPPolicyBase):
         if X.shape[0] != Y.shape[0]:
             raise ValueError(f"X has {X.shape[0]} rows but Y has {Y.shape[0]}")
         noise_var = self._check_noise_var(noise_var, Y)
-        m = Y.shape[1]
-        if len(self.noise) not in (1, m):
-            raise ValueError(f"noise has {len(self.noise)} values for {m} outputs")
+        self._check_sizes(Y.shape[1], f"Y has {Y.shape[1]} columns")
         self._X, self._Y, self._noise_var = X, Y, noise_var
         self._set_scaling(Y)
 
@@ -153,9 +161,41 @@ class LMCPolicy(GPPolicyBase):
         gp.set_outputs(self._X, Ys, noise_var=nv)
         return gp
 
+    def _check_sizes(self, m: int, source: str) -> None:
+        """A :class:`SpecError` naming each setting whose size does not fit ``m`` outputs (``source``
+        says where m comes from): ``noise`` (1 or m values), each ``coregionalization[q]`` ``L``
+        (m rows of ``rank`` columns) and ``kappa`` (m values)."""
+        problems = []
+        if len(self.noise) not in (1, m):
+            problems.append(f"lmc policy setting 'noise': {len(self.noise)} values given for {m} outputs ({source}); "
+                            f"expected 1 (for every output) or {m} (one per output)")
+        for q, c in enumerate(self.coregionalization or []):
+            at = f"lmc policy setting 'coregionalization[{q}].L'"
+            try:
+                L = np.asarray(c.get("L", []), dtype=np.float64)
+            except ValueError:  # rows of different lengths
+                L = None
+            if L is None or L.ndim > 2:
+                problems.append(f"{at}: not a matrix; expected {m} rows (one per output) of {self.rank} columns (rank)")
+            elif L.ndim == 2 and L.shape[0] != m:
+                problems.append(f"{at}: {L.shape[0]} rows given for {m} outputs ({source}); "
+                                f"expected {m} (one per output)")
+            elif L.ndim == 2 and L.shape[1] != self.rank:
+                problems.append(f"{at}: {L.shape[1]} columns given; expected {self.rank} (rank)")
+            elif L.ndim < 2 and L.size != m * self.rank:  # flat values, row by row
+                problems.append(f"{at}: {L.size} values given for {m} outputs ({source}); expected {m} rows "
+                                f"of {self.rank} columns (rank)")
+            kappa = np.atleast_1d(np.asarray(c.get("kappa", []), dtype=np.float64))
+            if kappa.ndim != 1 or kappa.shape[0] != m:
+                problems.append(f"lmc policy setting 'coregionalization[{q}].kappa': {kappa.size} values given for "
+                                f"{m} outputs ({source}); expected {m} (one per output)")
+        if problems:
+            raise SpecError(problems)
+
     def _coreg_arrays(self) -> tuple[list[np.ndarray], list[np.ndarray]] | tuple[None, None]:
         if self.coregionalization is None:
             return None, None
+        self._check_sizes(self.output_dim, f"Y has {self.output_dim} columns")
         L = [np.asarray(c["L"], dtype=np.float64).reshape(self.output_dim, self.rank) for c in self.coregionalization]
         kappa = [np.asarray(c["kappa"], dtype=np.float64).reshape(self.output_dim) for c in self.coregionalization]
         return L, kappa

@@ -147,3 +147,48 @@ def test_joint_value_and_derivative_prediction():
     np.testing.assert_allclose(j["cov"][:, :, 1, 1], d.latent_var, rtol=1e-9, atol=1e-10)
     assert np.all(j["cov"][:, :, 0, 1] ** 2 <= j["cov"][:, :, 0, 0] * j["cov"][:, :, 1, 1] + 1e-12)
 
+
+
+@pytest.mark.parametrize("kernel,why", [
+    ({"type": "matern", "nu": 1.5}, r"kernel \(matern\): Matérn nu = 1.5 is differentiable only once"),
+    ({"type": "matern", "nu": 0.5}, r"kernel \(matern\): Matérn nu = 0.5 is not mean-square differentiable"),
+    ({"type": "periodic"}, r"kernel \(periodic\) has no derivative rule"),
+    ({"type": "white"}, r"kernel \(white\) has no derivative rule"),
+    ({"type": "product", "kernels": [{"type": "se"}, {"type": "periodic", "active_dims": [0]}]},
+     r"kernel.kernels\[1\] \(periodic\) has no derivative rule"),
+])
+def test_kernel_without_derivatives_is_a_spec_error_when_built(kernel, why):
+    """Refused when the policy is built (before any data), naming the kernel and what has derivatives."""
+    from lfdkit.errors import SpecError
+
+    with pytest.raises(SpecError, match=r"^gp_derivative policy setting 'kernel': derivatives with respect to input "
+                       r"column 0 \(derivative_dim\) need a kernel with derivatives on that column, but " + why) as err:
+        lfdkit.build("policy", {"type": "gp_derivative", "kernel": kernel})
+    assert "Kernels with derivatives: constant, linear, matern (nu = 2.5 only), rq, se, and anova/product/sum" in str(err.value)
+
+
+def test_kernel_check_follows_active_dims_and_the_fitted_column():
+    from lfdkit.errors import SpecError
+
+    spec = {"type": "gp_derivative", "optimize": False, "kernel": {"type": "product", "kernels": [
+        {"type": "se", "lengthscale": 0.3, "active_dims": [0]}, {"type": "periodic", "active_dims": [1]}]}}
+    pol = lfdkit.build("policy", spec)  # the periodic factor does not see column 0
+    Xc = np.c_[s, np.cos(s)]
+    pol.fit(Xc[::8], pos[::8], dY=vel_s[::4], dX=Xc[::4])
+    assert pol.predict_derivative(Xc[:3]).mean.shape == (3, 2)
+    with pytest.raises(SpecError, match=r"input column 1 .*kernel.kernels\[1\] \(periodic\) has no derivative rule"):
+        lfdkit.build("policy", spec).fit(Xc[::8], pos[::8], dY=vel_s[::4], dX=Xc[::4], derivative_dim=1)
+    with pytest.raises(SpecError, match=r"input column 1"):
+        lfdkit.build("policy", dict(spec, derivative_dim=1))
+
+
+def test_input_not_increasing_is_a_data_error_naming_demonstration_and_input():
+    from lfdkit.errors import DataError
+    from lfdkit.gp.derivatives import time_to_input_derivative
+
+    u = np.r_[s[:20], s[19:-1]]  # holds at sample 19-20
+    with pytest.raises(DataError, match=r"^derivatives: input 'phase' must be strictly increasing along "
+                       r"demonstration 'demo 3' .* at samples 19-20"):
+        time_to_input_derivative(vel_t, t, u, demonstration="demo 3", input_name="phase")
+    with pytest.raises(ValueError, match="the input u must be strictly increasing along the demonstration"):
+        time_to_input_derivative(vel_t, t, u[::-1])  # still a ValueError for callers that catch one

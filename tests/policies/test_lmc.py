@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import lfdkit
-from lfdkit.errors import LfdkitError
+from lfdkit.errors import LfdkitError, SpecError
 from lfdkit.gp.kernels import SE
 from lfdkit.persist import load_policy
 from lfdkit.policies.gp import GPPolicy
@@ -94,8 +94,28 @@ def test_spec_errors():
     with pytest.raises(LfdkitError, match="kappa"):
         lfdkit.build("policy", dict(SPEC, coregionalization=[{"L": [[1.0], [0.5]], "kappa": [0.1]}]))
     pol = lfdkit.build("policy", dict(SPEC, coregionalization=[{"L": [[1.0], [0.5], [0.2]], "kappa": [0.1] * 3}]))
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(SpecError) as err:  # sizes that need the data: at fit, naming setting and sizes
         pol.fit(X, toy(0.6))
+    assert err.value.problems == [
+        "lmc policy setting 'coregionalization[0].L': 3 rows given for 2 outputs (Y has 2 columns); "
+        "expected 2 (one per output)",
+        "lmc policy setting 'coregionalization[0].kappa': 3 values given for 2 outputs (Y has 2 columns); "
+        "expected 2 (one per output)"]
+
+
+def test_noise_of_the_wrong_size_is_a_spec_error():
+    pol = lfdkit.build("policy", dict(SPEC, noise=[0.1, 0.1, 0.1]))
+    with pytest.raises(SpecError, match=r"^lmc policy setting 'noise': 3 values given for 2 outputs \(Y has 2 columns\); "
+                       r"expected 1 \(for every output\) or 2 \(one per output\)$"):
+        pol.fit(X, toy(0.6))
+    # known when built: the noise against the outputs of the coregionalization values
+    with pytest.raises(SpecError, match="'noise': 2 values given for 3 outputs"):
+        lfdkit.build("policy", dict(SPEC, noise=[0.1, 0.2],
+                                    coregionalization=[{"L": [[1.0], [0.5], [0.2]], "kappa": [0.1] * 3}]))
+    with pytest.raises(SpecError, match=r"'coregionalization\[0\].L': 2 columns given; expected 1 \(rank\)"):
+        LMCPolicy([SE(0.3)], coregionalization=[{"L": [[1.0, 0.0], [0.5, 0.0]], "kappa": [0.1, 0.1]}]).fit(X, toy(0.6))
+    # a valid one still fits
+    assert LMCPolicy([SE(0.3)], noise=[0.1, 0.2], optimize=False).fit(X, toy(0.6)).is_fitted
 
 
 def test_nonstationary_latent_kernel_saves(tmp_path):
