@@ -53,19 +53,11 @@ def run(task: TaskSpec | str | Path, out: str | Path | None = None, seed: int | 
 
 
 def load_policy(path: str | Path) -> Any:
-    """Load a policy saved by ``policy.save(path)`` (JSON + ``.npz``, no pickle)."""
-    import json
-    from pathlib import Path
-
-    from lfdkit.inputs import InputSchema
+    """Load a policy saved by ``policy.save(path)`` (JSON + ``.npz``, no pickle), with its input
+    schema (``inputs.json``) when it was saved with one."""
     from lfdkit.persist import load_policy as _load
-    from lfdkit.pipeline import INPUTS_FILE
 
-    policy = _load(path)
-    inputs = Path(path) / INPUTS_FILE
-    if inputs.exists():
-        policy.input_schema = InputSchema.from_json(json.loads(inputs.read_text(encoding="utf-8")))
-    return policy
+    return _load(path)
 
 
 __all__ = ["__version__", "build", "hookimpl", "load_policy", "load_task", "run"]

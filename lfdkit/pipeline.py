@@ -12,9 +12,10 @@ from __future__ import annotations
 import inspect
 import json
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -24,6 +25,20 @@ from lfdkit.errors import DataError, LfdkitError
 from lfdkit.inputs import InputSchema, Variable
 from lfdkit.report.progress import StageProgress
 from lfdkit.spec.task import TaskSpec
+
+
+@contextmanager
+def component_errors(what: str) -> Iterator[None]:
+    """Turn a component's ``ValueError``/``RuntimeError``/``NotImplementedError`` into an
+    :class:`LfdkitError` naming the component: a setting the task file allows but the data or
+    the component cannot honour (e.g. a Cholesky that fails) is then one line, not a traceback
+    (``--debug`` still shows it, chained)."""
+    try:
+        yield
+    except LfdkitError:
+        raise
+    except (ValueError, RuntimeError, NotImplementedError) as exc:
+        raise LfdkitError(f"{what}: {str(exc).strip() or type(exc).__name__}") from exc
 
 
 @dataclass
@@ -59,7 +74,7 @@ class RunContext:
 
     def design(self, data: Dataset) -> tuple[np.ndarray, np.ndarray]:
         """``X (N, D)``, ``Y (N, m)`` of ``data`` for this task's inputs and outputs."""
-        return data.design(self.schema.column_names(), self.task.outputs, levels=self.levels)
+        return self.schema.design(data, self.task.outputs)
 
     def training_set(self, data: Dataset) -> Dataset:
         """``data`` as used for learning (resampled if the task says so)."""
@@ -75,16 +90,19 @@ class RunContext:
         X, Y = self.design(train)
         policy = self.new_policy(spec)
         extra = {"groups": train.groups()} if "groups" in inspect.signature(policy.fit).parameters else {}
+        name = (spec or self.task.policy).type
         if self.task.derivatives is None:
-            policy.fit(X, Y, **extra)
+            with component_errors(f"policy '{name}'"):
+                policy.fit(X, Y, **extra)
         else:
             dX, dY, dim = self.derivative_data(train)
             if "dY" not in inspect.signature(policy.fit).parameters:
                 raise LfdkitError(
-                    f"policy '{(spec or self.task.policy).type}' does not take derivative observations; "
+                    f"policy '{name}' does not take derivative observations; "
                     "use a policy that does (e.g. gp_derivative) or remove 'derivatives'"
                 )
-            policy.fit(X, Y, dY=dY, dX=dX, derivative_dim=dim, **extra)
+            with component_errors(f"policy '{name}'"):
+                policy.fit(X, Y, dY=dY, dX=dX, derivative_dim=dim, **extra)
         policy.input_schema = self.schema
         return policy
 
@@ -147,7 +165,8 @@ def _acquire(ctx: RunContext) -> None:
     spec = ctx.task.demonstrations
     with ctx.progress.stage("acquire", f"demonstrations from '{spec.type}'"):
         source = spec.build()
-        demos = ctx.call(source.load, rng=ctx.rng, base_dir=ctx.task.base_dir)
+        with component_errors(f"demonstrations ({spec.type})"):
+            demos = ctx.call(source.load, rng=ctx.rng, base_dir=ctx.task.base_dir)
         data = demos if isinstance(demos, Dataset) else Dataset(demos)
         if len(data) == 0:
             raise DataError(f"demonstrations ({spec.type}): no demonstrations were loaded")
@@ -172,7 +191,8 @@ def _align(ctx: RunContext) -> None:
     with ctx.progress.stage("align", f"'{ctx.task.align.type}'"):
         aligner = ctx.task.align.build()
         ctx.cache["unaligned"] = ctx.dataset
-        aligned = ctx.call(aligner.align, demos=list(ctx.dataset), channels=list(ctx.task.outputs))
+        with component_errors(f"align ({ctx.task.align.type})"):
+            aligned = ctx.call(aligner.align, demos=list(ctx.dataset), channels=list(ctx.task.outputs))
         ctx.dataset = aligned if isinstance(aligned, Dataset) else Dataset(aligned)
 
 
@@ -202,9 +222,6 @@ def _learn(ctx: RunContext) -> None:
         ctx.artifacts.append("policy/")
 
 
-INPUTS_FILE = "inputs.json"
-
-
 def save_policy(policy: Any, directory: Path) -> None:
     """``policy.save(directory)`` plus its typed inputs (``inputs.json``) when it has them
     (:func:`lfdkit.persist.save_policy`, the writer ``Policy.save`` uses too)."""
@@ -219,7 +236,8 @@ def _adapt(ctx: RunContext) -> None:
     with ctx.progress.stage("adapt", f"{len(ctx.task.adapt)} operator(s)"):
         for spec in ctx.task.adapt:
             op = spec.build()
-            ctx.policy = ctx.call(op.apply, policy=ctx.policy, context=ctx)
+            with component_errors(f"adapt ({spec.type})"):
+                ctx.policy = ctx.call(op.apply, policy=ctx.policy, context=ctx)
 
 
 def _execute(ctx: RunContext) -> None:

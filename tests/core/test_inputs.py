@@ -214,8 +214,6 @@ def test_numeric_attr_outside_the_levels_is_a_data_error(tmp_path: Path) -> None
         lfdkit.run(task, out=tmp_path / "out")
 
 
-@pytest.mark.xfail(strict=True, reason="RunContext.design (lfdkit/pipeline.py) must build the design with "
-                                       "InputSchema.design, which checks integer inputs")
 def test_non_integer_attr_on_an_integer_input_fails_the_run(tmp_path: Path) -> None:
     task = _numeric_attr_task(tmp_path, (2, 2.5), name="size", type_="integer")
     with pytest.raises(DataError, match="demonstration 'd1': integer input 'size'"):

@@ -88,3 +88,19 @@ def test_product_with_a_saved_policy_from_the_task_file(velocity_task: Path, tmp
     # the product of a Gaussian with itself: same mean, half the variance (thesis 6.94-6.96)
     np.testing.assert_allclose(b.mean, a.mean, atol=1e-9)
     np.testing.assert_allclose(b.var, a.var / 2, rtol=1e-6)
+
+
+def test_component_value_error_becomes_one_line(velocity_task: Path, tmp_path: Path, monkeypatch, capsys) -> None:
+    from lfdkit import cli
+    from lfdkit.policies.derivative import DerivativeGPPolicy
+
+    def broken_fit(self, X, Y, dY=None, dX=None, derivative_dim=0, **kwargs):
+        raise ValueError("the noise list has 3 values for 2 outputs")
+
+    monkeypatch.setattr(DerivativeGPPolicy, "fit", broken_fit)
+    with pytest.raises(LfdkitError, match="policy 'gp_derivative': the noise list has 3 values for 2 outputs"):
+        lfdkit.run(velocity_task, out=tmp_path / "out")
+    assert cli.main(["run", str(velocity_task), "--out", str(tmp_path / "out2")]) == 2
+    err = capsys.readouterr().err
+    assert "lfdkit: error: policy 'gp_derivative': the noise list has 3 values" in err
+    assert "Traceback" not in err
