@@ -123,7 +123,8 @@ class RunContext:
                     ch = spec.channels[out]
                     if ch not in d.channels:
                         raise DataError(f"derivatives: demonstration {d.name!r} has no channel {ch!r}")
-                    dY[:, j] = time_to_input_derivative(d.channels[ch], t_src, X[:, dim])
+                    dY[:, j] = time_to_input_derivative(d.channels[ch], t_src, X[:, dim],
+                                                        demonstration=d.name, input_name=spec.wrt)
             rows_x.append(X[:: spec.every])
             rows_y.append(dY[:: spec.every])
         return np.concatenate(rows_x), np.concatenate(rows_y), dim

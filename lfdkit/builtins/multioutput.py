@@ -111,7 +111,9 @@ class DerivativeGPPolicySpec(ComponentSpec):
         description="covariance function: se, matern (nu 2.5), rq, linear, constant, or sum/product/anova of them on "
         "the derivative column (other kernels only on other columns)"
     )
-    derivative_dim: NonNegativeInt = Field(0, description="input column the derivatives are taken with respect to")
+    derivative_dim: NonNegativeInt | None = Field(
+        None, description="input column the derivatives are taken with respect to (default: the column of the "
+                          "task's derivatives.wrt, else 0)")
     noise: PositiveFloat = Field(0.01, description="value noise variance (normalised units if normalize_y)")
     derivative_noise: PositiveFloat = Field(
         0.01, description="derivative noise variance ((normalised) output units per input unit, squared)"

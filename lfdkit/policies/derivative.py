@@ -74,7 +74,7 @@ class DerivativeGPPolicy(GPPolicyBase):
         kernel: Kernel,
         noise: float = 0.01,
         derivative_noise: float = 0.01,
-        derivative_dim: int = 0,
+        derivative_dim: int | None = None,
         optimize: bool = True,
         restarts: int = 3,
         normalize_y: bool = True,
@@ -88,13 +88,16 @@ class DerivativeGPPolicy(GPPolicyBase):
         warm_start: bool = True,
     ):
         super().__init__(optimize, restarts, normalize_y, replication, seed, maxiter, noise_bounds, noise_fixed)
-        if int(derivative_dim) < 0:
-            raise ValueError("derivative_dim must be an input column >= 0")
-        _check_kernel(kernel, int(derivative_dim))
+        if derivative_dim is not None:
+            # given: check now; else the column is set at fit (the pipeline passes the task's
+            # ``derivatives.wrt``) and checked there, defaulting to column 0
+            if int(derivative_dim) < 0:
+                raise ValueError("derivative_dim must be an input column >= 0")
+            _check_kernel(kernel, int(derivative_dim))
         self.kernel = kernel
         self.noise = float(noise)
         self.derivative_noise = float(derivative_noise)
-        self.derivative_dim = int(derivative_dim)
+        self.derivative_dim = 0 if derivative_dim is None else int(derivative_dim)
         self.derivative_noise_bounds = (
             None if derivative_noise_bounds is None else (float(derivative_noise_bounds[0]), float(derivative_noise_bounds[1]))
         )
@@ -169,6 +172,10 @@ class DerivativeGPPolicy(GPPolicyBase):
             info = {"values_only_lml": float(gp.log_marginal_likelihood()), "derivative_residual": resid}
         return gp.base.copy(), float(gp.noise.numpy()), dnoise, info
 
+    def check_derivative_dim(self, dim: int) -> None:
+        """Raise :class:`SpecError` when the kernel has no derivatives on input column ``dim``."""
+        _check_kernel(self.kernel, int(dim))
+
     def fit(
         self,
         X: np.ndarray,
@@ -190,11 +197,11 @@ class DerivativeGPPolicy(GPPolicyBase):
                 from the column of the task input the derivatives refer to); saved with it.
         """
         t0 = time.perf_counter()
-        if derivative_dim is not None:
-            if int(derivative_dim) < 0:
-                raise ValueError("derivative_dim must be an input column >= 0")
-            _check_kernel(self.kernel, int(derivative_dim))
-            self.derivative_dim = int(derivative_dim)
+        dim = self.derivative_dim if derivative_dim is None else int(derivative_dim)
+        if dim < 0:
+            raise ValueError("derivative_dim must be an input column >= 0")
+        _check_kernel(self.kernel, dim)
+        self.derivative_dim = dim
         self._setup(X, Y, dY, dX, noise_var)
         assert self._X is not None and self._Y is not None
         rng = np.random.default_rng(self.seed)

@@ -69,4 +69,33 @@ def kernel_problems(policy: ComponentSpec, variables: Sequence[Any],
     return problems
 
 
-__all__ = ["dry_design", "kernel_problems"]
+def derivative_problems(policy: ComponentSpec, variables: Sequence[Any], wrt: str,
+                        at: tuple[Any, ...] = ("policy",)) -> list[tuple[tuple[Any, ...], str]]:
+    """(location, message) when ``policy`` cannot take derivatives with respect to input ``wrt``.
+
+    A policy that takes derivative observations says which columns it can differentiate through
+    a ``check_derivative_dim(column)`` method (``gp_derivative``); others are checked at run time.
+    """
+    column, dim = 0, None
+    for v in variables:
+        if v.name == wrt:
+            dim = column
+        column += 6 if v.type == "se3" else 1
+    if dim is None:
+        return []  # reported by the task's own check of derivatives.wrt
+    given = getattr(policy, "derivative_dim", None)
+    try:
+        built = policy.build()
+    except Exception:  # noqa: BLE001 - a build failure is reported by kernel_problems
+        return []
+    check = getattr(built, "check_derivative_dim", None)
+    if check is None:
+        return []
+    try:
+        check(dim if given is None else given)
+    except Exception as exc:  # noqa: BLE001
+        return [(at + ("kernel",), str(exc).strip())]
+    return []
+
+
+__all__ = ["derivative_problems", "dry_design", "kernel_problems"]

@@ -66,6 +66,7 @@ import torch
 from lfdkit.gp.exact import ExactGP
 from lfdkit.gp.linalg import cho_solve, logdet_from_cholesky, safe_cholesky, tri_solve
 from lfdkit.gp.optimize import OptimResult, combine_results, maximize
+from lfdkit.persist import saves_input_schema
 from lfdkit.gp.params import DTYPE, Parameter
 from lfdkit.gp.replication import find_replicates
 from lfdkit.policies.gp import GPPolicy, Prediction, output_fit_info, summed_fit_info
@@ -689,6 +690,7 @@ class HeteroscedasticGPPolicy:
         return copy.deepcopy(self)
 
     # ----------------------------------------------------------- save/load
+    @saves_input_schema
     def save(self, directory: Any) -> Any:
         """Write ``policy.json`` and ``arrays.npz`` (no pickle); :func:`lfdkit.load_policy` reads them.
 

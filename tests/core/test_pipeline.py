@@ -104,3 +104,40 @@ def test_component_value_error_becomes_one_line(velocity_task: Path, tmp_path: P
     err = capsys.readouterr().err
     assert "lfdkit: error: policy 'gp_derivative': the noise list has 3 values" in err
     assert "Traceback" not in err
+
+
+def test_kernel_without_derivatives_is_a_validation_error(velocity_task: Path) -> None:
+    from lfdkit.errors import SpecError
+    from lfdkit.spec.validate import load_task_file
+
+    velocity_task.write_text(TASK.replace("kernel: {type: se,", "kernel: {type: matern, nu: 1.5,"))
+    with pytest.raises(SpecError) as info:
+        load_task_file(velocity_task)
+    (line,) = info.value.problems
+    assert ":7:11: policy.kernel: gp_derivative policy setting 'kernel': derivatives with respect to input column 0" in line
+    assert "Matérn" in line or "nu" in line
+
+
+def test_derivative_column_follows_the_wrt_input(tmp_path: Path) -> None:
+    """The phase is column 1 here; a categorical kernel on column 0 must not be refused."""
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    for k, T in enumerate((2.0, 2.5, 3.0)):
+        t = np.linspace(0.0, T, 25)
+        d = Demonstration(name=f"d{k}", t=t, channels={"y": np.sin(2 * np.pi * t / T),
+                                                       "dy": 2 * np.pi / T * np.cos(2 * np.pi * t / T)},
+                          attrs={"hand": "left" if k % 2 else "right"})
+        write_npz(d, folder / f"d{k}.npz")
+    task = tmp_path / "task.yaml"
+    task.write_text(TASK.replace("derivatives: {channels: {y: dy}}",
+                                 "inputs:\n  - {name: hand, type: categorical, levels: [left, right]}\n  - {name: phase}\n"
+                                 "derivatives: {channels: {y: dy}, wrt: phase}")
+                    .replace("kernel: {type: se, lengthscale: 0.3, variance: 1.0}",
+                             "kernel: {type: product, kernels: [{type: compound_symmetry, active_dims: [hand]}, "
+                             "{type: se, lengthscale: 0.3, active_dims: [phase]}]}"))
+    lfdkit.run(task, out=tmp_path / "out")
+    policy = lfdkit.load_policy(tmp_path / "out" / "policy")
+    assert policy.derivative_dim == 1
+    s = np.linspace(0.05, 0.95, 7)
+    d = policy.predict_derivative({"hand": ["right"] * 7, "phase": s})
+    np.testing.assert_allclose(d.mean[:, 0], 2 * np.pi * np.cos(2 * np.pi * s), atol=0.1)

@@ -158,12 +158,14 @@ def test_joint_value_and_derivative_prediction():
      r"kernel.kernels\[1\] \(periodic\) has no derivative rule"),
 ])
 def test_kernel_without_derivatives_is_a_spec_error_when_built(kernel, why):
-    """Refused when the policy is built (before any data), naming the kernel and what has derivatives."""
+    """Refused when the policy is built with its derivative column (before any data), naming the kernel
+    and what has derivatives; without ``derivative_dim`` the column is checked at fit (and by
+    ``lfdkit validate`` against the task's ``derivatives.wrt``)."""
     from lfdkit.errors import SpecError
 
     with pytest.raises(SpecError, match=r"^gp_derivative policy setting 'kernel': derivatives with respect to input "
                        r"column 0 \(derivative_dim\) need a kernel with derivatives on that column, but " + why) as err:
-        lfdkit.build("policy", {"type": "gp_derivative", "kernel": kernel})
+        lfdkit.build("policy", {"type": "gp_derivative", "kernel": kernel, "derivative_dim": 0})
     assert "Kernels with derivatives: constant, linear, matern (nu = 2.5 only), rq, se, and anova/product/sum" in str(err.value)
 
 

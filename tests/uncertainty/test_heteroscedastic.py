@@ -202,3 +202,19 @@ def test_save_and_load_round_trip(tmp_path, correlation):
     np.testing.assert_allclose(after.mean, before.mean, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(after.cov, before.cov, rtol=1e-8, atol=1e-12)
     np.testing.assert_allclose(after.dof, before.dof, rtol=1e-9)
+
+
+def test_user_save_keeps_the_input_schema(tmp_path):
+    import lfdkit
+    from lfdkit.inputs import InputSchema, Variable
+
+    rng = np.random.default_rng(3)
+    X = np.repeat(np.linspace(0, 1, 15), 4)[:, None]
+    Y = np.sin(4 * X) + (0.02 + 0.1 * X) * rng.standard_normal(X.shape)
+    policy = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se", "lengthscale": 0.3}, "restarts": 0,
+                                     "uncertainty": {"type": "heteroscedastic"}})
+    policy.fit(X, Y)
+    policy.input_schema = InputSchema([Variable("phase")])
+    policy.save(tmp_path / "p")
+    loaded = lfdkit.load_policy(tmp_path / "p")
+    np.testing.assert_array_equal(loaded.predict({"phase": [0.25, 0.5]}).mean, policy.predict(np.array([[0.25], [0.5]])).mean)
