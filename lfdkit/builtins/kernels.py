@@ -28,18 +28,24 @@ class _Prior(BaseModel):
 
 
 class LogNormalPriorSpec(_Prior):
+    """Prior on a positive hyperparameter: log(value) ~ N(loc, scale^2)."""
+
     type: Literal["lognormal"]
     loc: FiniteFloat = 0.0
     scale: PositiveFloat = 1.0
 
 
 class GammaPriorSpec(_Prior):
+    """Prior on a positive hyperparameter: Gamma(concentration, rate), mean concentration / rate."""
+
     type: Literal["gamma"]
     concentration: PositiveFloat = 2.0
     rate: PositiveFloat = 1.0
 
 
 class HalfNormalPriorSpec(_Prior):
+    """Prior on a positive hyperparameter: |N(0, scale^2)|."""
+
     type: Literal["halfnormal"]
     scale: PositiveFloat = 1.0
 
@@ -47,7 +53,14 @@ class HalfNormalPriorSpec(_Prior):
 PriorSpec = Annotated[LogNormalPriorSpec | GammaPriorSpec | HalfNormalPriorSpec, Field(discriminator="type")]
 
 
-class _KernelSpec(ComponentSpec):
+class KernelSpec(ComponentSpec):
+    """Base of kernel specs with the common keys of every kernel mapping: ``active_dims``,
+    ``fixed``, ``bounds``, ``priors``, ``transform`` (checked against ``hyperparameters``).
+
+    Plugin kernels subclass it too, list their hyperparameter names in ``hyperparameters`` and
+    pass ``**self.common_kwargs()`` to their :class:`~lfdkit.gp.kernels.base.Kernel` subclass.
+    """
+
     kind: ClassVar[str] = "kernel"
     #: names of the hyperparameters (for ``fixed`` / ``bounds`` validation)
     hyperparameters: ClassVar[tuple[str, ...]] = ()
@@ -67,7 +80,7 @@ class _KernelSpec(ComponentSpec):
         "exp", description="positivity transform the optimiser works through: exp (log space) or softplus")
 
     @model_validator(mode="after")
-    def _check_names(self) -> "_KernelSpec":
+    def _check_names(self) -> "KernelSpec":
         known = set(self.hyperparameters)
         for name in list(self.fixed) + list(self.bounds) + list(self.priors):
             if name not in known:
@@ -79,15 +92,18 @@ class _KernelSpec(ComponentSpec):
             raise ValueError("active_dims must be column indices >= 0")
         return self
 
-    def _common(self) -> dict[str, Any]:
+    def common_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :class:`~lfdkit.gp.kernels.base.Kernel` from the common keys."""
         from lfdkit.gp.priors import prior_from_spec
 
         priors = {n: prior_from_spec(p.model_dump()) for n, p in self.priors.items()}
         return {"active_dims": self.active_dims, "fixed": self.fixed, "bounds": self.bounds, "priors": priors,
                 "transform": self.transform}
 
+    _common = common_kwargs
 
-class SESpec(_KernelSpec):
+
+class SESpec(KernelSpec):
     """Squared exponential k = variance * exp(-r^2 / 2), r scaled by the lengthscale(s). Thesis (3.42)."""
 
     hyperparameters: ClassVar[tuple[str, ...]] = ("lengthscale", "variance")
@@ -101,7 +117,7 @@ class SESpec(_KernelSpec):
         return SE(lengthscale=self.lengthscale, variance=self.variance, **self._common())
 
 
-class MaternSpec(_KernelSpec):
+class MaternSpec(KernelSpec):
     """Matérn kernel with smoothness nu in {1/2, 3/2, 5/2}. Thesis (3.43)-(3.44)."""
 
     hyperparameters: ClassVar[tuple[str, ...]] = ("lengthscale", "variance")
@@ -116,7 +132,7 @@ class MaternSpec(_KernelSpec):
         return Matern(nu=self.nu, lengthscale=self.lengthscale, variance=self.variance, **self._common())
 
 
-class RQSpec(_KernelSpec):
+class RQSpec(KernelSpec):
     """Rational quadratic k = variance * (1 + r^2 / (2 alpha))^-alpha. Thesis (3.45)."""
 
     hyperparameters: ClassVar[tuple[str, ...]] = ("lengthscale", "alpha", "variance")
@@ -131,7 +147,7 @@ class RQSpec(_KernelSpec):
         return RationalQuadratic(lengthscale=self.lengthscale, alpha=self.alpha, variance=self.variance, **self._common())
 
 
-class PeriodicSpec(_KernelSpec):
+class PeriodicSpec(KernelSpec):
     """Periodic k = variance * exp(-2 sum_d sin^2(pi (x_d - x'_d) / period) / lengthscale^2), one term per
     active column. Thesis (3.46) for one column."""
 
@@ -147,7 +163,7 @@ class PeriodicSpec(_KernelSpec):
         return Periodic(lengthscale=self.lengthscale, period=self.period, variance=self.variance, **self._common())
 
 
-class LinearSpec(_KernelSpec):
+class LinearSpec(KernelSpec):
     """Linear / dot product k = bias + variance * x.x'. Thesis (3.47)."""
 
     hyperparameters: ClassVar[tuple[str, ...]] = ("variance", "bias")
@@ -161,7 +177,7 @@ class LinearSpec(_KernelSpec):
         return Linear(variance=self.variance, bias=self.bias, **self._common())
 
 
-class WhiteSpec(_KernelSpec):
+class WhiteSpec(KernelSpec):
     """White noise k = variance * delta_ij. Thesis (3.41). Prefer the policy's ``noise``."""
 
     hyperparameters: ClassVar[tuple[str, ...]] = ("variance",)
@@ -174,7 +190,7 @@ class WhiteSpec(_KernelSpec):
         return White(variance=self.variance, **self._common())
 
 
-class ConstantSpec(_KernelSpec):
+class ConstantSpec(KernelSpec):
     """Constant k = variance."""
 
     hyperparameters: ClassVar[tuple[str, ...]] = ("variance",)

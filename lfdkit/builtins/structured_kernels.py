@@ -30,7 +30,7 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lfdkit import hookimpl
-from lfdkit.builtins.kernels import _KernelSpec
+from lfdkit.builtins.kernels import KernelSpec
 from lfdkit.spec.base import Component
 from lfdkit.spec.types import FiniteFloat, NonNegativeFloat, PositiveFloat, PositiveInt, level_text
 
@@ -41,7 +41,7 @@ Rho = tuple[NonNegativeFloat, NonNegativeFloat]
 
 
 #: Same common fields (active_dims, fixed, bounds, priors) and checks as the real kernels.
-_StructuredSpec = _KernelSpec
+_StructuredSpec = KernelSpec
 
 
 def _check_rho(rho: tuple[float, float]) -> tuple[float, float]:

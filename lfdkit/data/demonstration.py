@@ -57,7 +57,7 @@ def phase(t: np.ndarray) -> np.ndarray:
         raise DataError(f"phase needs a 1-D time array of at least 2 samples, got shape {t.shape}")
     span = t[-1] - t[0]
     if not span > 0:
-        raise DataError(f"phase needs t_end > t0, got t0={t[0]!r}, t_end={t[-1]!r}")
+        raise DataError(f"phase needs t_end > t0, got t0={float(t[0])}, t_end={float(t[-1])}")
     steps = np.diff(t)
     mean_step = span / (t.size - 1)
     if np.all(np.abs(steps - mean_step) <= UNIFORM_RTOL * mean_step):
@@ -178,14 +178,14 @@ class Demonstration:
             raise DataError(f"demonstration {name!r}: needs at least 2 samples, got {t.size}")
         i = _first_nonfinite(t)
         if i is not None:
-            raise DataError(f"demonstration {name!r}: time 't': non-finite value {t[i]!r} "
+            raise DataError(f"demonstration {name!r}: time 't': non-finite value {float(t[i])} "
                             f"at sample {i}")
         steps = np.diff(t)
         bad = np.flatnonzero(~(steps > 0))
         if bad.size:
             i = int(bad[0]) + 1
             raise DataError(f"demonstration {name!r}: time 't' is not strictly increasing at "
-                            f"sample {i} (t[{i - 1}]={t[i - 1]!r}, t[{i}]={t[i]!r})")
+                            f"sample {i} (t[{i - 1}]={float(t[i - 1])}, t[{i}]={float(t[i])})")
         if not self.channels:
             raise DataError(f"demonstration {name!r}: has no channels")
         for key, values in self.channels.items():
@@ -198,7 +198,7 @@ class Demonstration:
             i = _first_nonfinite(values)
             if i is not None:
                 raise DataError(f"demonstration {name!r}: channel {key!r}: non-finite value "
-                                f"{values[i]!r} at sample {i}")
+                                f"{float(values[i])} at sample {i}")
         for key in self.attrs:
             if key in RESERVED_NAMES or key in self.channels:
                 raise DataError(f"demonstration {name!r}: attr {key!r} clashes with a "

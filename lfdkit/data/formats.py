@@ -254,7 +254,7 @@ def read_csv(path: str | os.PathLike[str]) -> Demonstration:
     if bad.size:
         i = int(bad[0]) + 1
         raise DataError(f"{path}:{row_lines[i]}:1: time 't' is not strictly increasing "
-                        f"({t[i - 1]!r} then {t[i]!r})")
+                        f"({float(t[i - 1])} then {float(t[i])})")
     name, attrs, units = _csv_meta(path, meta)
     channels = {h: data[:, j] for j, h in enumerate(header) if j != ti}
     try:

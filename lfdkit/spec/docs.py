@@ -67,7 +67,7 @@ def type_text(ann: Any) -> str:
     if ann is type(None):
         return "null"
     if isinstance(ann, type) and issubclass(ann, BaseModel):
-        return "mapping (below)"
+        return f"`{_short(ann)}`"
     if ann is typing.Any:
         return "any"
     return getattr(ann, "__name__", str(ann))
@@ -92,20 +92,59 @@ def _default(info: FieldInfo) -> str:
     if value is PydanticUndefined:
         return "**required**"
     if isinstance(value, BaseModel):
-        return "see below" if type(value).model_fields else "{}"
+        dumped = json.dumps(value.model_dump(mode="json"))
+        if len(dumped) <= 60:
+            return f"`{dumped}`"
+        return "the defaults of its fields" if type(value).model_fields else "`{}`"
     if isinstance(value, list) and value and isinstance(value[0], BaseModel):
         value = [v.model_dump(mode="json", exclude_defaults=True) for v in value]
     return f"`{json.dumps(value)}`"
 
 
-def model_table(model: type[BaseModel], skip: tuple[str, ...] = ("type",)) -> str:
+def _short(model: type) -> str:
+    """The name a nested mapping is shown under: its class name without ``Spec``."""
+    name = model.__name__.lstrip("_")
+    return name[:-4] if name.endswith("Spec") and len(name) > 4 else name
+
+
+def nested_models(ann: Any) -> list[type[BaseModel]]:
+    """The pydantic models (not registered components, which have their own sections) that a
+    field annotation holds, in order: ``DerivativesSpec``, the prior specs of ``priors`` ..."""
+    from lfdkit.spec.base import ComponentSpec
+
+    found: list[type[BaseModel]] = []
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        if not issubclass(ann, ComponentSpec):
+            found.append(ann)
+        return found
+    for arg in typing.get_args(ann):
+        for m in nested_models(arg):
+            if m not in found:
+                found.append(m)
+    return found
+
+
+def model_table(model: type[BaseModel], skip: tuple[str, ...] = ("type",),
+                documented: set[type] | None = None) -> str:
+    """A markdown table of ``model``'s fields, followed by a table of each nested mapping type
+    (once: ``documented`` holds those already shown)."""
+    documented = set() if documented is None else documented
+    documented.add(model)
     rows = ["| field | type | default | meaning |", "|---|---|---|---|"]
+    nested: list[type[BaseModel]] = []
     for name, info in model.model_fields.items():
         if name in skip:
             continue
         desc = (info.description or "").replace("|", "\\|").replace("\n", " ")
         rows.append(f"| `{name}` | {_annotation(info).replace('|', 'or')} | {_default(info)} | {desc} |")
-    return "\n".join(rows) + "\n"
+        nested += [m for m in nested_models(info.annotation) if m not in documented and m not in nested]
+    text = "\n".join(rows) + "\n"
+    for m in nested:
+        if m in documented:
+            continue
+        text += (f"\n`{_short(m)}` (a mapping; described once, where it first appears): {_doc(m)}\n\n"
+                 + model_table(m, skip=(), documented=documented))
+    return text
 
 
 def _doc(cls: type) -> str:
@@ -121,11 +160,12 @@ def generate() -> str:
     reg = get_registry()
     plugins = sorted({e.package for e in reg.all() if e.package != "lfdkit"})
     out = [HEADER.format(plugins=", plugins: " + ", ".join(plugins) if plugins else "")]
-    out.append("## Top level\n\n" + _doc(TaskSpec) + "\n\n" + model_table(TaskSpec, skip=()))
     sections = (("inputs[]", VariableSpec), ("evaluate", EvaluateSpec), ("evaluate.variants.NAME", VariantSpec),
                 ("evaluate.splits.NAME", SplitSpec), ("report", ReportSpec))
+    shown: set[type] = {m for _, m in sections}
+    out.append("## Top level\n\n" + _doc(TaskSpec) + "\n\n" + model_table(TaskSpec, skip=(), documented=shown))
     for title, model in sections:
-        out.append(f"\n### `{title}`\n\n{_doc(model)}\n\n" + model_table(model, skip=()))
+        out.append(f"\n### `{title}`\n\n{_doc(model)}\n\n" + model_table(model, skip=(), documented=shown))
     out.append("\nEvaluation protocols for `evaluate.protocol`:\n\n")
     for name in sorted(PROTOCOLS):
         out.append(f"- `{name}`: {_doc(PROTOCOLS[name])}\n")
@@ -139,7 +179,7 @@ def generate() -> str:
             out.append("\nNone installed.\n")
         for e in entries:
             out.append(f"\n### `type: {e.name}` ({e.package})\n\n{_doc(e.spec_class)}\n\n")
-            out.append(model_table(e.spec_class))
+            out.append(model_table(e.spec_class, documented=shown))
     return "".join(out)
 
 

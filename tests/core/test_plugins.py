@@ -28,7 +28,7 @@ from typing import ClassVar, Literal
 
 from lfdkit import hookimpl
 from lfdkit.gp.kernels.base import Kernel
-from lfdkit.spec.base import ComponentSpec
+from lfdkit.builtins.kernels import KernelSpec
 
 
 class Cauchy(Kernel):
@@ -49,14 +49,14 @@ class Cauchy(Kernel):
         return self.variance.value.expand(X.shape[0])
 
 
-class CauchySpec(ComponentSpec):
-    kind: ClassVar[str] = "kernel"
+class CauchySpec(KernelSpec):
+    hyperparameters: ClassVar[tuple[str, ...]] = ("lengthscale", "variance")
     type: Literal["cauchy"] = "cauchy"
     lengthscale: float = 1.0
     variance: float = 1.0
 
     def build(self):
-        return Cauchy(self.lengthscale, self.variance)
+        return Cauchy(self.lengthscale, self.variance, **self.common_kwargs())
 
 
 @hookimpl
@@ -155,7 +155,7 @@ def test_hook_tracing(installed_plugin: Path) -> None:
 
 
 def test_third_party_kernel_used_from_task_file(installed_plugin: Path, task_file: Path, tmp_path: Path) -> None:
-    text = task_file.read_text().replace("type: se\n    lengthscale: 0.2\n    variance: 1.0", "type: cauchy\n    lengthscale: 0.3")
+    text = task_file.read_text().replace("type: se\n    lengthscale: 0.2\n    variance: 1.0", "type: cauchy\n    lengthscale: 0.3\n    active_dims: [phase]\n    fixed: [variance]")
     task_file.write_text(text)
     out = tmp_path / "out"
     res = lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet", pythonpath=installed_plugin)
@@ -164,6 +164,7 @@ def test_third_party_kernel_used_from_task_file(installed_plugin: Path, task_fil
     assert report["metrics"]["r2"] > 0.5
     saved = json.loads((out / "policy" / "policy.json").read_text())
     assert "cauchy" in json.dumps(saved)
+    assert '"fixed": ["variance"]' in json.dumps(saved)  # the common keys of every kernel work in a plugin
 
 
 def test_third_party_type_unknown_without_plugin(task_file: Path) -> None:

@@ -146,3 +146,19 @@ def test_write_many_round_trip_and_no_overwrite(tmp_path, demo):
     with pytest.raises(DataError, match="exists; not overwritten"):
         write_many(demos, tmp_path / "out", "csv")
     write_many(demos, tmp_path / "out", "csv", overwrite=True)
+
+
+def test_messages_print_plain_numbers(tmp_path):
+    import numpy as np
+    import pytest
+
+    from lfdkit.data.demonstration import Demonstration
+    from lfdkit.data.formats import read
+    from lfdkit.errors import DataError
+
+    with pytest.raises(DataError, match=r"channel 'x': non-finite value nan at sample 1$"):
+        Demonstration(name="d", t=np.array([0.0, 1.0, 2.0]), channels={"x": np.array([0.0, np.nan, 1.0])}).validate()
+    path = tmp_path / "d.csv"
+    path.write_text("t,x\n0.0,1\n0.08,2\n0.08,3\n")
+    with pytest.raises(DataError, match=r"d.csv:4:1: time 't' is not strictly increasing \(0.08 then 0.08\)"):
+        read(path)
