@@ -43,6 +43,10 @@ RESERVED_NAMES: frozenset[str] = frozenset({"t", "phase"})
 #: Relative tolerance on the time steps under which sampling counts as uniform in :func:`phase`.
 UNIFORM_RTOL = 1e-9
 
+#: Largest magnitude a channel value may have: the policies standardise outputs with their
+#: variance (squares of the values), which overflows float64 beyond about 1e154.
+MAX_ABS_VALUE = 1e150
+
 
 def phase(t: np.ndarray) -> np.ndarray:
     """Phase ``s = (t - t0) / (t_end - t0)`` of sample times ``t`` (``(T,)`` s), in ``[0, 1]``.
@@ -98,6 +102,11 @@ def _first_nonfinite(a: np.ndarray) -> int | None:
     return int(bad[0]) if bad.size else None
 
 
+def _first_too_large(a: np.ndarray) -> int | None:
+    bad = np.flatnonzero(np.abs(a) > MAX_ABS_VALUE)
+    return int(bad[0]) if bad.size else None
+
+
 def _as_attr(demo: str, key: str, value: object) -> AttrValue:
     """Normalise an attr value (numpy scalars -> Python scalars) and check it."""
     if isinstance(value, (bool, np.bool_)):
@@ -124,7 +133,8 @@ class Demonstration:
     Attributes:
         name: unique name within its dataset (e.g. ``"GShape/3"``).
         t: ``(T,)`` float64 sample times in seconds, strictly increasing, ``T >= 2``.
-        channels: name -> ``(T,)`` float64 values (finite), e.g. ``"x"`` in mm.
+        channels: name -> ``(T,)`` float64 values (finite, magnitude at most
+            :data:`MAX_ABS_VALUE`), e.g. ``"x"`` in mm.
         attrs: name -> per-demonstration constant (``float``, ``int`` or ``str``).
         units: name (channel, attr or ``"t"``) -> unit string, e.g. ``{"x": "mm", "t": "s"}``.
 
@@ -199,6 +209,12 @@ class Demonstration:
             if i is not None:
                 raise DataError(f"demonstration {name!r}: channel {key!r}: non-finite value "
                                 f"{float(values[i])} at sample {i}")
+            i = _first_too_large(values)
+            if i is not None:
+                raise DataError(f"demonstration {name!r}: channel {key!r}: value {float(values[i])} "
+                                f"at sample {i} is too large (magnitude above {MAX_ABS_VALUE:g}, "
+                                f"where the standardisation of a policy overflows); rescale the "
+                                f"channel, e.g. use another unit")
         for key in self.attrs:
             if key in RESERVED_NAMES or key in self.channels:
                 raise DataError(f"demonstration {name!r}: attr {key!r} clashes with a "
@@ -511,4 +527,5 @@ class Dataset(Sequence[Demonstration]):
         return self.split([self._demos[i].name for i in sorted(test)])
 
 
-__all__ = ["AttrValue", "Dataset", "Demonstration", "RESERVED_NAMES", "UNIFORM_RTOL", "level_index", "phase"]
+__all__ = ["AttrValue", "Dataset", "Demonstration", "MAX_ABS_VALUE", "RESERVED_NAMES", "UNIFORM_RTOL",
+           "level_index", "phase"]

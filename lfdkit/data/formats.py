@@ -96,10 +96,35 @@ def _npz_json(path: Path, data: Any, key: str) -> Any:
         raise DataError(f"{path}: entry {key!r}: invalid JSON: {exc}") from None
 
 
+def _npz_version(path: Path, raw: np.ndarray) -> int:
+    if raw.shape != () or raw.dtype.kind not in "iu":
+        raise DataError(f"{path}: entry {_NPZ_VERSION!r} must be a 0-d integer (the format "
+                        f"version), got {_describe(raw)}")
+    return int(raw)
+
+
+def _npz_name(path: Path, data: Any) -> str:
+    raw = data[_NPZ_NAME]
+    if raw.shape != () or raw.dtype.kind != "U":
+        raise DataError(f"{path}: entry {_NPZ_NAME!r} must be a 0-d string (the demonstration "
+                        f"name), got {_describe(raw)}")
+    return str(raw)
+
+
+def _describe(raw: np.ndarray) -> str:
+    return f"an array of shape {raw.shape}" if raw.shape != () else f"dtype {raw.dtype}"
+
+
 def read_npz(path: str | os.PathLike[str]) -> Demonstration:
     """Read one demonstration from an lfdkit ``.npz`` file (no pickle)."""
     path = Path(path)
     try:
+        if not zipfile.is_zipfile(path):
+            # np.load would try other formats and report e.g. "pickled (object) data"
+            if not path.exists():
+                raise FileNotFoundError(path)
+            raise DataError(f"{path}: not a readable lfdkit .npz file (not a zip archive as "
+                            f"written by numpy.savez)")
         with np.load(path, allow_pickle=False) as data:
             keys = list(data.keys())
             if "t" not in keys:
@@ -108,10 +133,12 @@ def read_npz(path: str | os.PathLike[str]) -> Demonstration:
             units = _npz_json(path, data, _NPZ_UNITS)
             if not isinstance(units, dict) or not all(isinstance(v, str) for v in units.values()):
                 raise DataError(f"{path}: {_NPZ_UNITS} must be a JSON object of strings")
-            name = str(data[_NPZ_NAME]) if _NPZ_NAME in keys else path.stem
-            if _NPZ_VERSION in keys and int(data[_NPZ_VERSION]) > FORMAT_VERSION:
-                raise DataError(f"{path}: format version {int(data[_NPZ_VERSION])} is newer "
-                                f"than this lfdkit reads ({FORMAT_VERSION})")
+            name = _npz_name(path, data) if _NPZ_NAME in keys else path.stem
+            if _NPZ_VERSION in keys:
+                version = _npz_version(path, data[_NPZ_VERSION])
+                if version > FORMAT_VERSION:
+                    raise DataError(f"{path}: format version {version} is newer "
+                                    f"than this lfdkit reads ({FORMAT_VERSION})")
             t = data["t"]
             channels = {k: data[k] for k in keys if k != "t" and not k.startswith("__")}
     except DataError:
@@ -183,12 +210,13 @@ def read_csv(path: str | os.PathLike[str]) -> Demonstration:
     """Read one demonstration from an lfdkit ``.csv`` file (and its ``.json`` sidecar, if any)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")  # a leading byte-order mark is dropped
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise DataError(f"{path}: cannot read: {exc}") from None
     meta: dict[str, AttrValue] = {}
+    units: dict[str, str] | None = None
     header: list[str] | None = None
     header_line = 0
     rows: list[list[float]] = []
@@ -208,9 +236,12 @@ def read_csv(path: str | os.PathLike[str]) -> Demonstration:
             if not sep or not key:
                 raise DataError(f"{path}:{lineno}:1: metadata lines must read '# key: value', "
                                 f"got {raw!r}")
-            if key in meta:
+            if key in meta or (key == "units" and units is not None):
                 raise DataError(f"{path}:{lineno}:1: metadata key {key!r} given twice")
-            meta[key] = value.strip() if key == "units" else _scalar(value)
+            if key == "units":
+                units = _csv_units(f"{path}:{lineno}:1: '# units:'", value.strip())
+            else:
+                meta[key] = _scalar(value)
             continue
         fields = raw.split(",")
         starts = np.cumsum([0] + [len(f) + 1 for f in fields[:-1]]) + 1
@@ -233,6 +264,8 @@ def read_csv(path: str | os.PathLike[str]) -> Demonstration:
         row = []
         for j, f in enumerate(fields):
             try:
+                if "_" in f:  # float() takes Python's digit separators: 1_000 -> 1000
+                    raise ValueError(f)
                 v = float(f)
             except ValueError:
                 raise DataError(f"{path}:{lineno}:{starts[j]}: column {header[j]!r}: cannot "
@@ -255,7 +288,7 @@ def read_csv(path: str | os.PathLike[str]) -> Demonstration:
         i = int(bad[0]) + 1
         raise DataError(f"{path}:{row_lines[i]}:1: time 't' is not strictly increasing "
                         f"({float(t[i - 1])} then {float(t[i])})")
-    name, attrs, units = _csv_meta(path, meta)
+    name, attrs, units = _csv_meta(path, meta, units or {})
     channels = {h: data[:, j] for j, h in enumerate(header) if j != ti}
     try:
         return Demonstration(name, t, channels, attrs=attrs, units=units)
@@ -263,21 +296,34 @@ def read_csv(path: str | os.PathLike[str]) -> Demonstration:
         raise _wrap(path, exc) from None
 
 
-def _csv_meta(path: Path, meta: dict[str, AttrValue]
+def _check_units(where: str, units: Any) -> dict[str, str]:
+    """``units`` if it is a JSON object mapping names to strings, else a :class:`DataError`."""
+    if not isinstance(units, dict):
+        raise DataError(f"{where} must be a JSON object mapping names to unit strings like "
+                        f'{{"x": "mm"}}, got {json.dumps(units)}')
+    for k, v in units.items():
+        if not isinstance(v, str):
+            raise DataError(f"{where}: the unit of {k!r} must be a string, got {json.dumps(v)}")
+    return dict(units)
+
+
+def _csv_units(where: str, text: str) -> dict[str, str]:
+    try:
+        units = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DataError(f'{where} must be a JSON object like {{"x": "mm"}}: {exc}') from None
+    return _check_units(where, units)
+
+
+def _csv_meta(path: Path, meta: dict[str, AttrValue], units: dict[str, str]
               ) -> tuple[str, dict[str, AttrValue], dict[str, str]]:
-    """Name, attrs and units from ``#`` lines and the optional sidecar ``<stem>.json``."""
+    """Name, attrs and units from ``#`` lines (``units`` already parsed) and the optional
+    sidecar ``<stem>.json``."""
     version = meta.pop(_META_VERSION, FORMAT_VERSION)
     if isinstance(version, int) and version > FORMAT_VERSION:
         raise DataError(f"{path}: format version {version} is newer than this lfdkit reads")
     name = meta.pop("name", None)
-    units_text = meta.pop("units", None)
-    units: dict[str, str] = {}
-    if units_text is not None:
-        try:
-            units = json.loads(str(units_text))
-        except json.JSONDecodeError as exc:
-            raise DataError(f"{path}: '# units:' must be a JSON object like "
-                            f'{{"x": "mm"}}: {exc}') from None
+    units = dict(units)
     attrs = dict(meta)
     side = path.with_suffix(".json")
     if side.exists():
@@ -295,9 +341,11 @@ def _csv_meta(path: Path, meta: dict[str, AttrValue]
             if name is not None:
                 raise DataError(f"{side}: name is also given in {path.name}")
             name = obj["name"]
-        units.update(obj.get("units", {}))
-    if not isinstance(units, dict) or not all(isinstance(v, str) for v in units.values()):
-        raise DataError(f"{path}: units must map names to strings")
+        for k, v in _check_units(f"{side}: units", obj.get("units", {})).items():
+            if k in units and units[k] != v:
+                raise DataError(f"{side}: the unit of {k!r} is also given in {path.name} "
+                                f"({units[k]!r})")
+            units[k] = v
     return (str(name) if name is not None else path.stem), attrs, units
 
 

@@ -37,6 +37,20 @@ def test_nonfinite_channel_names_demo_channel_and_index(bad):
         Demonstration("rec7", np.arange(5.0), {"x": x})
 
 
+@pytest.mark.parametrize("big", [1e300, -1e151])
+def test_values_that_overflow_the_standardisation_are_refused(big):
+    """The squares of ~1e300 overflow: the policy's output std would be inf, its save NaN."""
+    from lfdkit.data.demonstration import MAX_ABS_VALUE
+
+    x = np.arange(5.0)
+    x[4] = big
+    with pytest.raises(DataError, match=r"'rec7'.*channel 'x': value .* at sample 4 is too large"):
+        Demonstration("rec7", np.arange(5.0), {"x": x})
+    ok = Demonstration("rec7", np.arange(5.0), {"x": np.full(5, MAX_ABS_VALUE)})
+    Xd, Yd = Dataset([ok]).design(["phase"], ["x"])
+    assert np.isfinite(np.std(Yd))  # what the policies standardise with
+
+
 def test_nonfinite_time():
     t = np.arange(5.0)
     t[2] = np.nan

@@ -76,7 +76,7 @@ def w(tmp_path, text, name="bad.csv"):
     ("# a: 1\n# a: 2\nt,x\n0,1\n1,2\n", r"bad\.csv:2:1: metadata key 'a' given twice"),
     ("t,x\n0,1\n", r"bad\.csv:1:1: needs at least 2 data rows"),
     ("# only: meta\n", r"bad\.csv: no header row"),
-    ("# units: mm\nt,x\n0,1\n1,2\n", r"bad\.csv: '# units:' must be a JSON object"),
+    ("# units: mm\nt,x\n0,1\n1,2\n", r"bad\.csv:1:1: '# units:' must be a JSON object"),
     ("t\n0\n1\n", r"bad\.csv: demonstration 'bad': has no channels"),
 ])
 def test_malformed_csv(tmp_path, text, match):
@@ -162,3 +162,82 @@ def test_messages_print_plain_numbers(tmp_path):
     path.write_text("t,x\n0.0,1\n0.08,2\n0.08,3\n")
     with pytest.raises(DataError, match=r"d.csv:4:1: time 't' is not strictly increasing \(0.08 then 0.08\)"):
         read(path)
+
+
+def _npz(tmp_path, **extra):
+    p = tmp_path / "x.npz"
+    np.savez(p, t=np.arange(3.0), x=np.arange(3.0), **extra)
+    return p
+
+
+@pytest.mark.parametrize("extra, match", [
+    ({"__format__": np.array([1, 2])}, r"x\.npz: entry '__format__' must be a 0-d integer.*shape \(2,\)"),
+    ({"__format__": np.array("abc")}, r"x\.npz: entry '__format__' must be a 0-d integer"),
+    ({"__name__": np.array(["a", "b"])}, r"x\.npz: entry '__name__' must be a 0-d string"),
+    ({"__name__": np.array(3)}, r"x\.npz: entry '__name__' must be a 0-d string"),
+])
+def test_malformed_npz_metadata_entries(tmp_path, extra, match):
+    with pytest.raises(DataError, match=match):
+        read_npz(_npz(tmp_path, **extra))
+
+
+def test_garbage_npz_is_not_a_zip_archive(tmp_path):
+    p = tmp_path / "g.npz"
+    p.write_bytes(b"garbage garbage garbage")  # np.load would call it "pickled (object) data"
+    with pytest.raises(DataError, match=r"g\.npz: not a readable lfdkit \.npz file \(not a zip archive") as err:
+        read(p)
+    assert "pickle" not in str(err.value)
+
+
+def test_huge_channel_values_are_refused_with_file_channel_and_sample(tmp_path):
+    p = tmp_path / "h.npz"
+    np.savez(p, t=np.arange(4.0), x=np.array([0.0, 1.0, -3e300, 2.0]))
+    with pytest.raises(DataError, match=r"h\.npz: demonstration 'h': channel 'x': value -3e\+300 at sample 2 "
+                                        r"is too large"):
+        read(p)
+    np.savez(p, t=np.arange(4.0), x=np.array([0.0, 1.0, 1e140, 2.0]))
+    assert read(p)["x"][2] == 1e140
+
+
+@pytest.mark.parametrize("sidecar, match", [
+    ({"units": [1, 2]}, r"bad\.json: units must be a JSON object .*got \[1, 2\]"),
+    ({"units": "mm"}, r"bad\.json: units must be a JSON object .*got \"mm\""),
+    ({"units": {"x": 3}}, r"bad\.json: units: the unit of 'x' must be a string"),
+    ({"units": {"x": "m"}}, r"bad\.json: the unit of 'x' is also given in bad\.csv"),
+])
+def test_bad_sidecar_units(tmp_path, sidecar, match):
+    p = w(tmp_path, '# units: {"x": "mm"}\nt,x\n0,1\n1,2\n')
+    (tmp_path / "bad.json").write_text(json.dumps(sidecar))
+    with pytest.raises(DataError, match=match):
+        read(p)
+
+
+@pytest.mark.parametrize("units", ["[1]", '"mm"', '{"x": 1}'])
+def test_bad_units_line_with_or_without_sidecar(tmp_path, units):
+    p = w(tmp_path, f"# a: 1\n# units: {units}\nt,x\n0,1\n1,2\n")
+    with pytest.raises(DataError, match=r"bad\.csv:2:1: '# units:'"):
+        read(p)
+    (tmp_path / "bad.json").write_text('{"name": "q"}')
+    with pytest.raises(DataError, match=r"bad\.csv:2:1: '# units:'"):
+        read(p)
+
+
+def test_units_from_line_and_sidecar_merge(tmp_path):
+    p = w(tmp_path, '# units: {"x": "mm"}\nt,x\n0,1\n1,2\n')
+    (tmp_path / "bad.json").write_text('{"units": {"t": "s", "x": "mm"}}')
+    assert read(p).units == {"x": "mm", "t": "s"}
+
+
+@pytest.mark.parametrize("meta", ["", "# lfdkit-format: 1\n# units: {\"x\": \"mm\"}\n"])
+def test_csv_with_a_byte_order_mark(tmp_path, meta):
+    p = tmp_path / "bom.csv"
+    p.write_bytes(("\ufeff" + meta + "t,x\n0,1\n1,2\n").encode("utf-8"))
+    d = read(p)
+    np.testing.assert_array_equal(d.t, [0, 1])
+    assert d.units == ({"x": "mm"} if meta else {})
+
+
+@pytest.mark.parametrize("field, col", [("1_000", 3), ("1_0.5", 3), ("_1", 3)])
+def test_csv_digit_separators_are_not_numbers(tmp_path, field, col):
+    with pytest.raises(DataError, match=rf"bad\.csv:3:{col}: column 'x': cannot read '{field}' as a number"):
+        read(w(tmp_path, f"t,x\n0,1\n1,{field}\n"))
