@@ -8,6 +8,14 @@ holds the arrays (training data etc.), read with ``allow_pickle=False``.
 A policy class supports this by implementing ``save(dir)`` (calling :func:`write_policy`)
 and ``load_state(meta, arrays, build_kernel)``.
 
+Loading validates in one place (:func:`read_policy_files`, :func:`check_saved_state`,
+:func:`load_policy`): a saved folder that is unreadable, incomplete or inconsistent is a
+:class:`DataError` naming the file (``DIR/policy.json`` or ``DIR/arrays.npz``) and what is
+wrong, never a stray ``KeyError`` or a policy that predicts garbage. ``meta`` and ``arrays``
+reach ``load_state`` as :class:`SavedEntries` (a missing key is such a DataError), and
+:func:`saved_raw` checks a raw parameter vector against the parameters it sets. A policy
+saved by a newer lfdkit loads with a warning; an unknown ``format`` is refused.
+
 A policy with typed inputs (an ``input_schema``, :class:`lfdkit.inputs.InputSchema`) also
 gets ``DIR/inputs.json``: :func:`write_input_schema` is the one writer, called by every
 ``save`` decorated with :func:`saves_input_schema` (all subclasses of
@@ -19,14 +27,21 @@ from __future__ import annotations
 
 import functools
 import json
-from collections.abc import Callable
+import re
+import warnings
+import zipfile
+import zlib
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
-from lfdkit.errors import DataError
+from lfdkit.errors import DataError, LfdkitError
 from lfdkit.inputs import InputSchema
+
+if TYPE_CHECKING:
+    from lfdkit.gp.params import Parameter
 
 FORMAT = "lfdkit.policy/1"
 META_FILE = "policy.json"
@@ -48,21 +63,175 @@ def write_policy(directory: str | Path, meta: dict[str, Any], arrays: dict[str, 
     return d
 
 
+class SavedEntries(dict):  # type: ignore[type-arg]
+    """The entries of a saved policy file (``policy.json`` or ``arrays.npz``): looking up a
+    missing key raises a :class:`DataError` naming the file and the key (``.get`` and ``in``
+    behave as for a dict)."""
+
+    def __init__(self, data: Mapping[str, Any] = (), source: str = "", where: str = "",
+                 kind: str = "entry"):
+        super().__init__(data)
+        self.source, self.where, self.kind = source, where, kind
+
+    def __missing__(self, key: str) -> Any:
+        raise DataError(f"{self.source}: {self.where}no {self.kind} {key!r} (the saved policy is "
+                        f"incomplete; have {sorted(self)})")
+
+
+def _source(entries: Any, default: str = ARRAYS_FILE) -> str:
+    return getattr(entries, "source", "") or default
+
+
+def _version_tuple(version: str) -> tuple[int, ...] | None:
+    m = re.match(r"^(\d+(?:\.\d+)*)", version.strip())
+    return tuple(int(x) for x in m.group(1).split(".")) if m else None
+
+
+def _check_version(path: Path, meta: dict[str, Any]) -> None:
+    from lfdkit import __version__
+
+    saved = meta.get("lfdkit_version")
+    if saved is None:
+        return
+    if not isinstance(saved, str):
+        raise DataError(f"{path}: 'lfdkit_version' must be a version string, got {json.dumps(saved)}")
+    have, got = _version_tuple(__version__), _version_tuple(saved)
+    if got is None:
+        raise DataError(f"{path}: 'lfdkit_version' {saved!r} is not a version number")
+    if have is not None and got > have:
+        warnings.warn(f"{path}: saved by lfdkit {saved}, newer than the installed {__version__}; "
+                      f"it may not load or predict as it did there", stacklevel=3)
+
+
 def read_policy_files(directory: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Read ``policy.json`` and ``arrays.npz``; a missing or malformed file is a :class:`DataError`."""
+    """Read ``policy.json`` and ``arrays.npz``; a missing or malformed file is a :class:`DataError`.
+
+    ``policy.json`` must be a JSON object of this ``format`` with a ``policy`` mapping; a newer
+    ``lfdkit_version`` than the installed one gives a warning. Both results are
+    :class:`SavedEntries`."""
     d = Path(directory)
+    meta_path, arrays_path = d / META_FILE, d / ARRAYS_FILE
+    if not d.is_dir():
+        raise DataError(f"{d}: not a saved policy folder ({'not a folder' if d.exists() else 'no such folder'}; "
+                        f"a saved policy is a folder with {META_FILE} and {ARRAYS_FILE})")
     try:
-        meta = json.loads((d / META_FILE).read_text())
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise DataError(f"{d / META_FILE}: cannot read the saved policy: {exc}") from None
-    if meta.get("format") != FORMAT or "policy" not in meta:
-        raise DataError(f"{d / META_FILE}: not an lfdkit policy (format {meta.get('format')!r})")
+        raise DataError(f"{meta_path}: cannot read the saved policy: {exc}") from None
+    if not isinstance(meta, dict):
+        raise DataError(f"{meta_path}: not an lfdkit policy (a saved policy is a JSON object, "
+                        f"got {json.dumps(meta)[:40]})")
+    if meta.get("format") != FORMAT:
+        raise DataError(f"{meta_path}: not an lfdkit policy this lfdkit reads (format "
+                        f"{meta.get('format')!r}, expected {FORMAT!r})")
+    _check_version(meta_path, meta)
+    if not isinstance(meta.get("policy"), dict):
+        raise DataError(f"{meta_path}: 'policy' must be the policy's mapping (with 'type'), got "
+                        f"{json.dumps(meta.get('policy'))[:40]}")
+    if not arrays_path.is_file():
+        raise DataError(f"{arrays_path}: cannot read the saved arrays: no such file")
+    if not zipfile.is_zipfile(arrays_path):
+        raise DataError(f"{arrays_path}: cannot read the saved arrays: not a .npz (zip) archive, "
+                        f"the file is truncated or corrupt")
     try:
-        with np.load(d / ARRAYS_FILE, allow_pickle=False) as z:
+        with np.load(arrays_path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise DataError(f"{d / ARRAYS_FILE}: cannot read the saved arrays: {exc}") from None
-    return meta, arrays
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        # ValueError also covers object arrays refused by allow_pickle=False
+        raise DataError(f"{arrays_path}: cannot read the saved arrays (truncated or corrupt?): "
+                        f"{exc}") from None
+    return (SavedEntries(meta, str(meta_path), kind="entry"),
+            SavedEntries(arrays, str(arrays_path), kind="array"))
+
+
+def _int_entry(path: str, where: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise DataError(f"{path}: {where} must be an integer >= {minimum}, got {json.dumps(value)}")
+    return value
+
+
+def check_saved_state(meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
+    """Check the entries of the standard layout that are present (every lfdkit policy writes
+    them; a plugin policy may write fewer): ``shapes`` (``N``, ``input_dim``, ``output_dim``),
+    the arrays ``X`` (N, d, finite), ``Y`` (N, m, no inf; NaN marks a missing output),
+    ``y_mean`` / ``y_std`` (m,) (finite; ``y_std`` > 0), ``noise_var`` (N, m, >= 0),
+    ``outputs`` (one object per output) and that every array holds numbers. The first problem
+    is a :class:`DataError` naming the file."""
+    mp, ap = _source(meta, META_FILE), _source(arrays, ARRAYS_FILE)
+    for key, a in arrays.items():
+        if a.dtype.kind not in "fiub":
+            raise DataError(f"{ap}: array {key!r} has dtype {a.dtype}, expected numbers")
+    shapes = meta.get("shapes")
+    N = d = m = None
+    if shapes is not None:
+        if not isinstance(shapes, dict):
+            raise DataError(f"{mp}: 'shapes' must be an object, got {json.dumps(shapes)[:40]}")
+        N = _int_entry(mp, "shapes.N", shapes.get("N"), 1) if "N" in shapes else None
+        d = _int_entry(mp, "shapes.input_dim", shapes.get("input_dim"), 0) if "input_dim" in shapes else None
+        m = _int_entry(mp, "shapes.output_dim", shapes.get("output_dim"), 1) if "output_dim" in shapes else None
+
+    def check(key: str, ndim: int, want: tuple[int | None, ...], what: str) -> np.ndarray | None:
+        if key not in arrays:
+            return None
+        a = arrays[key]
+        if a.ndim != ndim or any(w is not None and s != w for s, w in zip(a.shape, want)):
+            shape = ", ".join("?" if w is None else str(w) for w in want)
+            raise DataError(f"{ap}: array {key!r} ({what}) has shape {a.shape}, expected ({shape}"
+                            f"{',' if ndim == 1 else ''}) from {mp}")
+        return a
+
+    X = check("X", 2, (N, d), "training inputs")
+    if X is not None:
+        N, d = X.shape
+        if not np.isfinite(X).all():
+            raise DataError(f"{ap}: array 'X' (training inputs) has non-finite values")
+    Y = check("Y", 2, (N, m), "training outputs")
+    if Y is not None:
+        N, m = Y.shape
+        if np.isinf(Y).any():
+            raise DataError(f"{ap}: array 'Y' (training outputs) has infinite values")
+    for key in ("y_mean", "y_std"):
+        a = check(key, 1, (m,), "output standardisation")
+        if a is None:
+            continue
+        m = a.shape[0]
+        if not np.isfinite(a).all() or (key == "y_std" and not (a > 0).all()):
+            raise DataError(f"{ap}: array {key!r} (output standardisation) must be finite"
+                            f"{' and > 0' if key == 'y_std' else ''}, got {a.tolist()}")
+    nv = check("noise_var", 2, (N, m), "per-sample noise variances")
+    if nv is not None and not (np.isfinite(nv).all() and (nv >= 0).all()):
+        raise DataError(f"{ap}: array 'noise_var' (per-sample noise variances) must be finite and >= 0")
+    outputs = meta.get("outputs")
+    if outputs is not None or "outputs" in meta:
+        if not isinstance(outputs, list) or not all(isinstance(o, dict) for o in outputs):
+            raise DataError(f"{mp}: 'outputs' must be a list of objects (one per output), got "
+                            f"{json.dumps(outputs)[:40]}")
+        if m is not None and len(outputs) != m:
+            raise DataError(f"{mp}: 'outputs' describes {len(outputs)} outputs but the policy has "
+                            f"{m} (array 'Y' in {ap} / shapes.output_dim)")
+
+
+def _for_load_state(meta: SavedEntries) -> SavedEntries:
+    """``meta`` with each ``outputs`` entry a :class:`SavedEntries` naming ``outputs[j]``."""
+    out = SavedEntries(meta, meta.source, kind="entry")
+    if isinstance(meta.get("outputs"), list):
+        out["outputs"] = [SavedEntries(o, meta.source, f"outputs[{j}]: ", "entry")
+                          for j, o in enumerate(meta["outputs"])]
+    return out
+
+
+def saved_raw(arrays: Mapping[str, np.ndarray], key: str, params: Iterable["Parameter"]) -> np.ndarray:
+    """The raw vector ``arrays[key]`` (written by ``pack_raw`` / ``get_raw``) for ``params``,
+    flat float64, checked to hold exactly their number of values, all finite
+    (:class:`DataError` naming ``arrays.npz`` and the key otherwise)."""
+    raw = np.asarray(arrays[key], dtype=np.float64).reshape(-1)
+    size = sum(int(p.size) for p in params)
+    if raw.size != size:
+        raise DataError(f"{_source(arrays)}: array {key!r} holds {raw.size} raw values, the saved "
+                        f"parameters take {size}")
+    if not np.isfinite(raw).all():
+        raise DataError(f"{_source(arrays)}: array {key!r} has non-finite raw values {raw.tolist()}")
+    return raw
 
 
 def write_input_schema(directory: str | Path, schema: InputSchema | None) -> None:
@@ -83,7 +252,7 @@ def read_input_schema(directory: str | Path) -> InputSchema | None:
         return None
     try:
         return InputSchema.from_json(json.loads(path.read_text(encoding="utf-8")))
-    except (OSError, ValueError, TypeError, KeyError) as exc:
+    except (OSError, ValueError, TypeError, KeyError, LfdkitError) as exc:
         raise DataError(f"{path}: cannot read the saved input schema: {exc}") from None
 
 
@@ -117,8 +286,23 @@ def load_policy(directory: str | Path) -> Any:
     import lfdkit
 
     meta, arrays = read_policy_files(directory)
-    policy = lfdkit.build("policy", meta["policy"])
-    policy.load_state(meta, arrays, lambda spec: lfdkit.build("kernel", spec))
+    check_saved_state(meta, arrays)
+    where = Path(directory) / META_FILE
+    try:
+        policy = lfdkit.build("policy", dict(meta["policy"]))
+    except LfdkitError as exc:
+        raise DataError(f"{where}: policy: {exc}") from None
+    try:
+        policy.load_state(_for_load_state(meta), arrays, lambda spec: lfdkit.build("kernel", spec))
+    except DataError as exc:
+        if str(exc).startswith(str(Path(directory))):
+            raise
+        raise DataError(f"{where}: cannot restore the saved policy: {exc}") from None
+    except (LfdkitError, KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
+        # whatever check_saved_state cannot see (e.g. a kernel spec the build refuses)
+        detail = f"missing entry {exc}" if type(exc) is KeyError else str(exc)
+        raise DataError(f"{where}: cannot restore the saved {meta['policy'].get('type')!r} policy "
+                        f"from it and {ARRAYS_FILE}: {detail}") from None
     schema = read_input_schema(directory)
     if schema is not None:
         width = getattr(policy, "input_dim", None)

@@ -352,18 +352,35 @@ class DerivativeGPPolicy(GPPolicyBase):
         return write_policy(directory, meta, arrays)
 
     def load_state(self, meta: dict[str, Any], arrays: dict[str, np.ndarray], build_kernel: Any) -> None:
-        """Restore a fitted state written by :meth:`save` (called by :func:`lfdkit.persist.load_policy`)."""
+        """Restore a fitted state written by :meth:`save` (called by :func:`lfdkit.persist.load_policy`,
+        which has checked the arrays and ``outputs``; a missing entry, a raw vector of the wrong
+        length or derivative data that does not fit is a :class:`DataError`)."""
+        from lfdkit.errors import DataError
+        from lfdkit.persist import saved_raw
+
         self._load_data(arrays)
+        assert self._X is not None and self._Y is not None
         self._dX = np.asarray(arrays["dX"], dtype=np.float64) if "dX" in arrays else None
         self._dY = np.asarray(arrays["dY"], dtype=np.float64) if "dY" in arrays else None
+        if (self._dX is None) != (self._dY is None):
+            raise DataError("the arrays 'dX' and 'dY' (derivative data) come together; one is missing")
+        if self._dX is not None and self._dY is not None and (
+                self._dX.ndim != 2 or self._dY.ndim != 2 or self._dX.shape[1] != self._X.shape[1]
+                or self._dY.shape != (self._dX.shape[0], self._Y.shape[1])
+                or not (np.isfinite(self._dX).all() and np.isfinite(self._dY).all())):
+            raise DataError(f"the derivative data 'dX' {self._dX.shape} / 'dY' {self._dY.shape} must be "
+                            f"finite (n, {self._X.shape[1]}) / (n, {self._Y.shape[1]}) like X / Y")
+        if len(meta["outputs"]) != self._Y.shape[1]:
+            raise DataError(f"'outputs' describes {len(meta['outputs'])} outputs, Y has {self._Y.shape[1]}")
         self.gps = []
         for j, out in enumerate(meta["outputs"]):
             kernel = build_kernel(out["kernel"])
-            unpack_raw((p for _, p in kernel.named_parameters()), arrays[f"raw_kernel_{j}"])
+            params = [p for _, p in kernel.named_parameters()]
+            unpack_raw(params, saved_raw(arrays, f"raw_kernel_{j}", params))
             gp = self._new_gp(kernel)
             assert gp.noise is not None
-            gp.noise.set_raw(np.asarray(arrays[f"raw_noise_{j}"]))
-            gp.derivative_noise.set_raw(np.asarray(arrays[f"raw_derivative_noise_{j}"]))
+            gp.noise.set_raw(saved_raw(arrays, f"raw_noise_{j}", [gp.noise]))
+            gp.derivative_noise.set_raw(saved_raw(arrays, f"raw_derivative_noise_{j}", [gp.derivative_noise]))
             self._set_gp_data(gp, j)
             gp.fit_posterior()
             self.gps.append(gp)

@@ -250,16 +250,25 @@ class GPPolicy(GPPolicyBase):
         """Restore a fitted state written by :meth:`save` (called by :func:`lfdkit.persist.load_policy`).
 
         ``build_kernel(mapping)`` builds a kernel from its spec (``lfdkit.build("kernel", .)``).
+        ``load_policy`` has checked the arrays and ``outputs`` against each other
+        (:func:`lfdkit.persist.check_saved_state`); a missing entry or a raw vector of the wrong
+        length is a :class:`DataError` naming the file.
         """
+        from lfdkit.errors import DataError
+        from lfdkit.persist import saved_raw
+
         self._load_data(arrays)
-        assert self._X is not None
+        assert self._X is not None and self._Y is not None
+        if len(meta["outputs"]) != self._Y.shape[1]:
+            raise DataError(f"'outputs' describes {len(meta['outputs'])} outputs, Y has {self._Y.shape[1]}")
         reps = find_replicates(self._X) if self.replication == "auto" else None
         self.gps = []
         for j, out in enumerate(meta["outputs"]):
             kernel = build_kernel(out["kernel"])
-            unpack_raw((p for _, p in kernel.named_parameters()), arrays[f"raw_kernel_{j}"])
+            params = [p for _, p in kernel.named_parameters()]
+            unpack_raw(params, saved_raw(arrays, f"raw_kernel_{j}", params))
             noise = self._new_noise(out["noise"])
-            noise.set_raw(np.asarray(arrays[f"raw_noise_{j}"]))
+            noise.set_raw(saved_raw(arrays, f"raw_noise_{j}", [noise]))
             gp = ExactGP(kernel, noise, replication=self.replication)
             self._set_gp_data(gp, j, reps)
             gp.fit_posterior()

@@ -310,13 +310,17 @@ class LMCPolicy(GPPolicyBase):
         """Restore a fitted state written by :meth:`save` (called by :func:`lfdkit.persist.load_policy`).
 
         The kernels were already built from the saved spec (``meta["policy"]``); the exact raw
-        values come from the arrays."""
+        values come from the arrays (checked by :func:`lfdkit.persist.saved_raw`; ``load_policy``
+        has checked the arrays against each other)."""
+        from lfdkit.persist import saved_raw
+
         self._load_data(arrays)
         L, kappa = self._coreg_arrays()
         gp = self._make_gp([k.copy() for k in self.kernels], L, kappa)
-        unpack_raw((p for _, p in gp.lmc.named_parameters()), arrays["raw_kernel"])
+        params = [p for _, p in gp.lmc.named_parameters()]
+        unpack_raw(params, saved_raw(arrays, "raw_kernel", params))
         assert gp.noise is not None
-        gp.noise.set_raw(np.asarray(arrays["raw_noise"], dtype=np.float64))
+        gp.noise.set_raw(saved_raw(arrays, "raw_noise", [gp.noise]))
         gp.fit_posterior()
         self.gp = gp
         self.fit_info = dict(meta.get("fit_info", {}))

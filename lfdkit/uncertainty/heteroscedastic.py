@@ -729,9 +729,22 @@ class HeteroscedasticGPPolicy:
         return write_policy(directory, meta, arrays)
 
     def load_state(self, meta: dict, arrays: dict, build_kernel: Any) -> None:
-        """Restore a fitted state written by :meth:`save` (called by ``lfdkit.load_policy``)."""
+        """Restore a fitted state written by :meth:`save` (called by ``lfdkit.load_policy``, which
+        has checked X, Y, the standardisation and ``outputs`` against each other; a missing entry
+        or a raw vector of the wrong length is a :class:`DataError` naming the file)."""
+        from lfdkit.errors import DataError
+        from lfdkit.persist import saved_raw
+
+        def params(kernel: Any) -> list:
+            return [p for _, p in kernel.named_parameters()]
+
         X = np.asarray(arrays["X"], dtype=np.float64)
         Y = np.asarray(arrays["Y"], dtype=np.float64)
+        if Y.ndim != 2 or len(meta["outputs"]) != Y.shape[1]:
+            raise DataError(f"'outputs' describes {len(meta['outputs'])} outputs, Y has shape {Y.shape}")
+        if np.shape(arrays["groups"]) != (X.shape[0],) or np.shape(arrays["sr2_train"]) != (X.shape[0], Y.shape[1]):
+            raise DataError(f"the arrays 'groups' {np.shape(arrays['groups'])} / 'sr2_train' "
+                            f"{np.shape(arrays['sr2_train'])} must have shape ({X.shape[0]},) / {Y.shape}")
         self._X, self._Y = X, Y
         self._groups = np.asarray(arrays["groups"])
         self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
@@ -742,11 +755,11 @@ class HeteroscedasticGPPolicy:
         self._zgps, self._zbar = [], []
         for j, out in enumerate(meta["outputs"]):
             kz = build_kernel(out["z_kernel"])
-            _set_raw(kz, np.asarray(arrays[f"z_raw_kernel_{j}"]))
+            _set_raw(kz, saved_raw(arrays, f"z_raw_kernel_{j}", params(kz)))
             noise = None
             if f"z_raw_noise_{j}" in arrays:
                 noise = Parameter(0.5)
-                noise.set_raw(np.asarray(arrays[f"z_raw_noise_{j}"]))
+                noise.set_raw(saved_raw(arrays, f"z_raw_noise_{j}", [noise]))
             gp = ExactGP(kz, noise=noise, replication="off" if noise is None else "auto")
             gp.set_data(arrays[f"z_X_{j}"], arrays[f"z_y_{j}"], noise_var=arrays.get(f"z_noise_var_{j}"))
             gp.fit_posterior()
@@ -755,7 +768,7 @@ class HeteroscedasticGPPolicy:
         kernels = []
         for j, out in enumerate(meta["outputs"]):
             k = build_kernel(out["kernel"])
-            _set_raw(k, np.asarray(arrays[f"f_raw_kernel_{j}"]))
+            _set_raw(k, saved_raw(arrays, f"f_raw_kernel_{j}", params(k)))
             kernels.append(k)
         sr2 = np.asarray(arrays["sr2_train"], dtype=np.float64)
         self._white, self._corr_gps = None, None
@@ -764,7 +777,7 @@ class HeteroscedasticGPPolicy:
             noises = []
             for j in range(len(kernels)):
                 p = self._white_noise_parameter()
-                p.set_raw(np.asarray(arrays[f"f_raw_noise_{j}"]))
+                p.set_raw(saved_raw(arrays, f"f_raw_noise_{j}", [p]))
                 noises.append(p)
         self._sr2_train = sr2
         self._restore_mean(X, Y, sr2, kernels, noises)
