@@ -33,6 +33,12 @@ if TYPE_CHECKING:  # pragma: no cover
 SE3_SUFFIXES: tuple[str, ...] = ("_rx", "_ry", "_rz", "_x", "_y", "_z")
 
 
+class InputError(DataError, ValueError):
+    """Policy inputs that do not fit the policy (shape, non-finite values, a category code or an
+    integer input that is not one): a :class:`DataError` naming the input, and a ``ValueError``
+    as the shape errors of the policies always were."""
+
+
 @dataclass(frozen=True)
 class Variable:
     """One policy input variable."""
@@ -108,12 +114,16 @@ class InputSchema:
         ``(6,)`` pose).
         """
         if not isinstance(X, Mapping):
-            A = np.asarray(X, dtype=np.float64)
+            try:
+                A = np.asarray(X, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise InputError(f"inputs must be numbers of shape (n, {self.width}) for {self.names} "
+                                f"(or a mapping input name -> values), got {type(X).__name__}") from None
             if A.ndim == 1 and self.width == 1:
                 A = A[:, None]
             if A.ndim != 2 or A.shape[1] != self.width:
-                raise DataError(f"inputs must have shape (n, {self.width}) for {self.names}, got {A.shape}")
-            return A
+                raise InputError(f"inputs must have shape (n, {self.width}) for {self.names}, got {A.shape}")
+            return self.check_design(A)
         unknown = sorted(set(X) - set(self.names))
         missing = [n for n in self.names if n not in X]
         if unknown or missing:
@@ -125,7 +135,35 @@ class InputSchema:
             if len(p) not in (1, n):
                 raise DataError(f"input {v.name!r}: {len(p)} rows, others have {n}")
             cols.append(np.broadcast_to(p, (n, v.width)))
-        return np.concatenate(cols, axis=1).astype(np.float64)
+        return self.check_design(np.concatenate(cols, axis=1).astype(np.float64))
+
+    def check_design(self, A: np.ndarray) -> np.ndarray:
+        """``A`` (n, D), returned when every column holds valid values of its variable, else a
+        :class:`DataError` naming the input and the design column: finite values everywhere,
+        whole numbers for an integer input, level codes ``0 .. m-1`` for a categorical one
+        (what a mapping is encoded to, so that an array and a mapping are checked alike)."""
+        names = self.column_names()
+        for v, sl in zip(self.variables, self.slices().values()):
+            for c in range(sl.start, sl.stop):
+                col = A[:, c]
+                where = f"input {v.name!r}" + (f" column {names[c]!r}" if v.width > 1 else "") + f" (design column {c})"
+                bad = ~np.isfinite(col)
+                if bad.any():
+                    raise InputError(f"{where} has non-finite values {_few(col[bad])} "
+                                     f"at row(s) {_few(np.flatnonzero(bad))}")
+                if v.type == "integer":
+                    bad = col != np.round(col)
+                    if bad.any():
+                        raise InputError(f"{where} is an integer variable, got {_few(col[bad])} "
+                                         f"at row(s) {_few(np.flatnonzero(bad))}")
+                elif v.type == "categorical":
+                    m = len(v.levels or ())
+                    bad = (col != np.round(col)) | (col < 0) | (col >= m)
+                    if bad.any():
+                        raise InputError(f"{where} is categorical with levels {list(v.levels or ())}: an array "
+                                         f"holds their codes 0..{m - 1}, got {_few(col[bad])} at row(s) "
+                                         f"{_few(np.flatnonzero(bad))}")
+        return A
 
     @staticmethod
     def _encode_one(v: Variable, value: Any) -> np.ndarray:
@@ -136,6 +174,9 @@ class InputSchema:
                 raise DataError(f"input {v.name!r}: an SE(3) pose needs 6 values (axis-angle, translation)")
             return a
         values = np.atleast_1d(np.asarray(value))
+        if values.ndim != 1:
+            raise InputError(f"input {v.name!r}: expected one value or a 1-D sequence of n values, "
+                             f"got shape {values.shape}")
         if v.type == "categorical":
             levels = list(v.levels or ())
             # numbers name levels like "0", "2"; only where no level is a number are they indices
@@ -169,6 +210,12 @@ class InputSchema:
                     for d in items])
 
 
+def _few(values: np.ndarray, k: int = 5) -> str:
+    """Up to ``k`` of ``values`` as plain numbers, for messages."""
+    items = [int(x) if float(x).is_integer() else float(x) for x in np.asarray(values).tolist()[:k]]
+    return str(items)[:-1] + (", ...]" if len(values) > k else "]")
+
+
 def _is_number(level: str) -> bool:
     """Whether a categorical level is written as a finite number (``"0"``, ``"2.5"``)."""
     try:
@@ -180,9 +227,22 @@ def _is_number(level: str) -> bool:
 def as_design(policy: Any, X: Any) -> np.ndarray:
     """``X`` as a design matrix for ``policy``: arrays pass through, mappings are encoded
     with the policy's ``input_schema`` (set by the pipeline and restored by ``load_policy``)."""
+    schema = getattr(policy, "input_schema", None)
+    if X is None:
+        raise InputError("no inputs given (None): pass an (n, d) array" +
+                         (f" or a mapping input name -> values ({', '.join(schema.names)})" if schema else ""))
     if isinstance(X, Mapping):
-        schema = getattr(policy, "input_schema", None)
         if schema is None:
-            raise DataError("this policy has no input schema: pass a plain (n, d) array")
+            raise InputError("this policy has no input schema: pass a plain (n, d) array")
         return schema.encode(X)
-    return np.asarray(X, dtype=np.float64)
+    if schema is not None:  # checked like a mapping: codes of categorical inputs, integers
+        return schema.encode(X)
+    try:
+        A = np.asarray(X, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"inputs must be numbers in an (n, d) array, got {type(X).__name__}") from None
+    if A.ndim in (1, 2) and not np.all(np.isfinite(A)):
+        rows, cols = np.nonzero(~np.isfinite(A if A.ndim == 2 else A[:, None]))
+        raise InputError(f"inputs have non-finite values in column(s) {sorted(set(cols.tolist()))} "
+                         f"at row(s) {_few(np.unique(rows))}")
+    return A

@@ -74,6 +74,16 @@ class ProductPolicy:
     def is_fitted(self) -> bool:
         return True
 
+    @property
+    def input_dim(self) -> int:
+        """Input columns of the combined policies (0 where none says)."""
+        return max([int(getattr(p, "input_dim", 0) or 0) for p in self.policies] or [0])
+
+    @property
+    def output_dim(self) -> int:
+        """Outputs of the combined policies (0 where none says)."""
+        return max([int(getattr(p, "output_dim", 0) or 0) for p in self.policies] or [0])
+
     def predict(self, Xs: Any, full_cov: bool = False) -> Prediction:
         Xs = query_design(self, Xs)  # a mapping name -> values uses the input schema
         preds = [p.predict(Xs, full_cov=self.joint) for p in self.policies]

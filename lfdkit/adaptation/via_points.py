@@ -29,6 +29,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from lfdkit.adaptation.gaussian import condition
+from lfdkit.errors import DataError
 from lfdkit.inputs import InputSchema
 from lfdkit.policies.base import query_design
 from lfdkit.policies.gp import Prediction
@@ -42,6 +43,17 @@ def _as_2d(a: Any, name: str) -> np.ndarray:
     if a.ndim != 2:
         raise ValueError(f"{name} must have shape (M, k), got {a.shape}")
     return a
+
+
+def width_problem(index: int, count: int, field: str, given: int, expected: int, what: str) -> str | None:
+    """The message when via-point ``index``'s ``field`` (``input`` or ``output``) has ``given``
+    values where the policy has ``expected`` (``what`` names them), else None."""
+    if given == expected:
+        return None
+    every = " (as every via-point: they all have the same width)" if count > 1 else ""
+    fix = "one value per input column" if field == "input" else "one value per output (null leaves an output free)"
+    return (f"via-point {index}: its {field} has {given} value(s), but the policy has {expected} {what}{every}; "
+            f"give {fix}")
 
 
 class ViaPoints:
@@ -83,8 +95,31 @@ class ViaPoints:
         self.correlation = correlation if correlation is not None else WhiteCorrelation()
 
     def apply(self, policy: Any) -> "ViaPointPolicy":
-        """A new policy: ``policy`` (deep-copied, untouched) times the via-point constraint."""
+        """A new policy: ``policy`` (deep-copied, untouched) times the via-point constraint.
+
+        Raises:
+            DataError: the via-points' inputs or outputs are not as wide as the (fitted)
+                policy's inputs and outputs.
+        """
+        self.check_widths(policy)
         return ViaPointPolicy(copy.deepcopy(policy), self)
+
+    def check_widths(self, policy: Any) -> None:
+        """A :class:`DataError` naming the via-point and the widths when ``policy`` (fitted, with
+        ``input_dim`` / ``output_dim``) has other numbers of input columns or outputs."""
+        schema = getattr(policy, "input_schema", None)
+        M = self.inputs.shape[0]
+        problems = []
+        d = int(getattr(policy, "input_dim", 0) or 0)
+        if d:
+            cols = f" ({', '.join(schema.column_names())})" if schema is not None and schema.width == d else ""
+            problems.append(width_problem(0, M, "input", self.inputs.shape[1], d, f"input column(s){cols}"))
+        m = int(getattr(policy, "output_dim", 0) or 0)
+        if m:
+            problems.append(width_problem(0, M, "output", self.outputs.shape[1], m, "output(s)"))
+        found = [p for p in problems if p]
+        if found:
+            raise DataError("; ".join(found))
 
     def constraint_cov(self, j: int, rows: np.ndarray) -> np.ndarray:
         """``Sigma_v`` (k, k) of output ``j`` for the via-points ``rows`` (6.85)."""
@@ -113,11 +148,11 @@ class ViaPointPolicy:
 
     @property
     def input_dim(self) -> int:
-        return self.via.inputs.shape[1]
+        return int(getattr(self.base, "input_dim", 0) or self.via.inputs.shape[1])
 
     @property
     def output_dim(self) -> int:
-        return self.via.outputs.shape[1]
+        return int(getattr(self.base, "output_dim", 0) or self.via.outputs.shape[1])
 
     def predict(self, Xs: Any, full_cov: bool = False) -> Prediction:
         Xs = query_design(self, Xs)  # a mapping name -> values uses the input schema

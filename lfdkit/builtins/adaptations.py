@@ -75,6 +75,24 @@ class ViaPointsSpec(ComponentSpec):
                 raise ValueError(f"points.{i}.variance: give one value or {m} (one per output)")
         return self
 
+    def size_problems(self, columns: list[str], outputs: list[str]) -> list[tuple[tuple[Any, ...], str]]:
+        """(location, message) when the via-points' inputs are not one per design column (``columns``:
+        their names) or their outputs
+        not one per task output, for ``lfdkit validate`` (every point has the widths of point 0;
+        :meth:`ViaPoints.apply <lfdkit.adaptation.via_points.ViaPoints.apply>` checks them too)."""
+        from lfdkit.adaptation.via_points import width_problem
+
+        p = self.points[0]
+        problems: list[tuple[tuple[Any, ...], str]] = []
+        for field, given, expected, what in (("input", len(np.atleast_1d(p.input)), len(columns),
+                                              f"input column(s) ({', '.join(columns)})"),
+                                             ("output", len(p.output), len(outputs),
+                                              f"output(s) ({', '.join(outputs)})")):
+            msg = width_problem(0, len(self.points), field, given, expected, what)
+            if msg:
+                problems.append((("points", 0, field), msg))
+        return problems
+
     def build(self) -> Any:
         from lfdkit.adaptation.via_points import ViaPoints
         from lfdkit.uncertainty.correlation import SECorrelation, WhiteCorrelation

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import Component, ComponentSpec
@@ -48,6 +48,14 @@ class HalfNormalPriorSpec(_Prior):
 
     type: Literal["halfnormal"]
     scale: PositiveFloat = 1.0
+
+
+def _not_empty(active_dims: list[int] | None) -> list[int] | None:
+    """``active_dims`` checked to name at least one column (``[]`` would let a kernel see nothing)."""
+    if active_dims is not None and not active_dims:
+        raise ValueError("active_dims is empty: list at least one input column, or leave active_dims out "
+                         "for all columns")
+    return active_dims
 
 
 PriorSpec = Annotated[LogNormalPriorSpec | GammaPriorSpec | HalfNormalPriorSpec, Field(discriminator="type")]
@@ -91,6 +99,11 @@ class KernelSpec(ComponentSpec):
         if self.active_dims is not None and any(i < 0 for i in self.active_dims):
             raise ValueError("active_dims must be column indices >= 0")
         return self
+
+    @field_validator("active_dims")
+    @classmethod
+    def _active_dims_not_empty(cls, value: list[int] | None) -> list[int] | None:
+        return _not_empty(value)
 
     def common_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :class:`~lfdkit.gp.kernels.base.Kernel` from the common keys."""
@@ -209,6 +222,11 @@ class _CombinationSpec(ComponentSpec):
     contract_example: ClassVar[dict[str, Any]] = {}
     kernels: list[Component("kernel")] = Field(min_length=1, description="the kernels combined")  # type: ignore[valid-type]
     active_dims: list[int] | None = Field(None, description="input columns this kernel sees (default: all)")
+
+    @field_validator("active_dims")
+    @classmethod
+    def _active_dims_not_empty(cls, value: list[int] | None) -> list[int] | None:
+        return _not_empty(value)
 
 
 class SumSpec(_CombinationSpec):

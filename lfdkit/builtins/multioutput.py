@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from lfdkit import hookimpl
 from lfdkit.builtins.policies import MaxIter, NormalizeY, Optimize, Replication, Restarts, Seed, gp_settings
 from lfdkit.builtins.policies import check_bounds as _check_bounds
+from lfdkit.builtins.policies import check_inside
 from lfdkit.spec.base import Component, ComponentSpec
 from lfdkit.spec.types import FiniteFloat, NonNegativeInt, PositiveFloat
 
@@ -70,6 +71,7 @@ class LMCPolicySpec(ComponentSpec):
     def _check(self) -> "LMCPolicySpec":
         _check_bounds("noise_bounds", self.noise_bounds)
         _check_bounds("kappa_bounds", self.kappa_bounds)
+        check_inside(self, "noise", "noise_bounds")
         if self.coregionalization is not None:
             if len(self.coregionalization) != len(self.kernels):
                 raise ValueError(
@@ -80,7 +82,28 @@ class LMCPolicySpec(ComponentSpec):
                     raise ValueError(f"coregionalization[{q}].L has {len(c.L[0])} columns but rank is {self.rank}")
             if len({len(c.kappa) for c in self.coregionalization}) > 1:
                 raise ValueError("every coregionalization entry must have one kappa per output (same length)")
+            for q in range(len(self.coregionalization)):
+                check_inside(self, "kappa", "kappa_bounds", loc=("coregionalization", q, "kappa"))
         return self
+
+    def size_problems(self, columns: list[str], outputs: list[str]) -> list[tuple[tuple[Any, ...], str]]:
+        """(location, message) of the settings whose size does not fit the task's ``outputs`` (names)
+        (``noise``: 1 or one per output; each ``coregionalization`` ``L`` and ``kappa``: one row /
+        value per output), for ``lfdkit validate``; the same sizes are checked at fit."""
+        m = len(outputs)
+        named = f"{m} output(s) ({', '.join(outputs)})"
+        problems: list[tuple[tuple[Any, ...], str]] = []
+        if isinstance(self.noise, list) and len(self.noise) not in (1, m):
+            problems.append((("noise",), f"{len(self.noise)} values given for the {named}; give one (for every "
+                                         f"output) or {m} (one per output)"))
+        for q, c in enumerate(self.coregionalization or []):
+            if len(c.L) != m:
+                problems.append((("coregionalization", q, "L"), f"{len(c.L)} row(s) given for the {named}; "
+                                 f"give {m} rows (one per output) of {self.rank} column(s) (rank)"))
+            if len(c.kappa) != m:
+                problems.append((("coregionalization", q, "kappa"), f"{len(c.kappa)} value(s) given for the "
+                                 f"{named}; give {m} (one per output)"))
+        return problems
 
     def build(self) -> Any:
         from lfdkit.policies.lmc import LMCPolicy
@@ -141,6 +164,8 @@ class DerivativeGPPolicySpec(ComponentSpec):
     def _check(self) -> "DerivativeGPPolicySpec":
         _check_bounds("noise_bounds", self.noise_bounds)
         _check_bounds("derivative_noise_bounds", self.derivative_noise_bounds)
+        check_inside(self, "noise", "noise_bounds")
+        check_inside(self, "derivative_noise", "derivative_noise_bounds")
         return self
 
     def build(self) -> Any:

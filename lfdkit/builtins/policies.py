@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationError, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import Component, ComponentSpec
@@ -24,6 +25,39 @@ def check_bounds(name: str, bounds: tuple[float, float]) -> None:
     lo, hi = bounds
     if not lo < hi:
         raise ValueError(f"{name}: lower {lo} must be below upper {hi}")
+
+
+#: Relative slack of :func:`check_inside` (that of the hyperparameters, ``lfdkit.gp.params.BOUNDS_RTOL``).
+_BOUNDS_RTOL = 1e-9
+
+
+def setting_error(spec: Any, loc: tuple[Any, ...], message: str) -> ValidationError:
+    """A validation error of the setting at ``loc`` inside ``spec`` (reported at that setting,
+    e.g. ``policy.noise``, not at the whole policy)."""
+    value: Any = spec
+    for part in loc:
+        value = value[part] if isinstance(part, int) else getattr(value, part, None)
+    error = InitErrorDetails(type=PydanticCustomError("lfdkit_setting", message), loc=loc, input=value)
+    return ValidationError.from_exception_data(type(spec).__name__, [error])
+
+
+def check_inside(spec: Any, name: str, bounds_name: str, loc: tuple[Any, ...] | None = None) -> None:
+    """Raise :func:`setting_error` when the starting value(s) of setting ``name`` (a number or a list)
+    lie outside the ``[lower, upper]`` of setting ``bounds_name`` (checked, like a hyperparameter's
+    bounds, before anything is fitted)."""
+    value = spec
+    for part in loc or (name,):
+        value = value[part] if isinstance(part, int) else getattr(value, part)
+    lo, hi = getattr(spec, bounds_name)
+    values = value if isinstance(value, list) else [value]
+    bad = [v for v in values if v < lo * (1 - _BOUNDS_RTOL) or v > hi * (1 + _BOUNDS_RTOL)]
+    if bad:
+        shown = value if not isinstance(value, list) else (bad if len(bad) < len(values) else value)
+        given = (loc or (name,))[0] in spec.model_fields_set
+        # a default value is reported at the bounds, the setting the task file gives
+        raise setting_error(spec, (loc or (name,)) if given else (bounds_name,),
+                            f"{name} {shown}{'' if given else ' (the default)'} lies outside {bounds_name} "
+                            f"[{lo:g}, {hi:g}]; give a {name} inside them or widen {bounds_name}")
 
 
 def gp_settings(spec: Any) -> dict[str, Any]:
@@ -55,6 +89,7 @@ class GPPolicySpec(ComponentSpec):
     @model_validator(mode="after")
     def _check_bounds(self) -> "GPPolicySpec":
         check_bounds("noise_bounds", self.noise_bounds)
+        check_inside(self, "noise", "noise_bounds")
         return self
 
     def build(self) -> Any:

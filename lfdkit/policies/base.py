@@ -16,7 +16,7 @@ import torch
 
 from lfdkit.gp.optimize import maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
-from lfdkit.inputs import InputSchema, as_design
+from lfdkit.inputs import InputError, InputSchema, as_design
 from lfdkit.persist import saves_input_schema
 
 
@@ -37,8 +37,21 @@ def as_2d(a: np.ndarray, name: str, cols: int | None = None, nan_marks: str | No
 
 def query_design(policy: Any, Xs: Any) -> np.ndarray:
     """Query inputs of ``policy`` as a finite (n*, d) design matrix: an array as it is ((n*,)
-    is one column), a mapping name -> values encoded with ``policy.input_schema``."""
-    return as_2d(as_design(policy, Xs), "Xs")
+    is one column), a mapping name -> values encoded with ``policy.input_schema``; with a
+    schema an array is checked like a mapping (category codes, integers). Bad inputs are a
+    :class:`~lfdkit.inputs.InputError` (a ``DataError``) naming the input (or column) and the expected shape."""
+    A = as_design(policy, Xs)
+    if A.ndim == 1:
+        A = A[:, None]
+    if A.ndim != 2:
+        raise InputError(f"query inputs must have shape (n, d), got {A.shape}")
+    d = int(getattr(policy, "input_dim", 0) or 0)
+    if d and A.shape[1] != d:
+        schema = getattr(policy, "input_schema", None)
+        names = f" ({', '.join(schema.column_names())})" if schema is not None and schema.width == d else ""
+        raise InputError(f"query inputs have shape {A.shape}, but the policy takes {d} input columns{names}: "
+                         f"give shape (n, {d})")
+    return as_2d(A, "Xs")
 
 
 def pack_raw(params: Iterable[Parameter]) -> np.ndarray:

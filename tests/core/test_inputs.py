@@ -218,3 +218,48 @@ def test_non_integer_attr_on_an_integer_input_fails_the_run(tmp_path: Path) -> N
     task = _numeric_attr_task(tmp_path, (2, 2.5), name="size", type_="integer")
     with pytest.raises(DataError, match="demonstration 'd1': integer input 'size'"):
         lfdkit.run(task, out=tmp_path / "out")
+
+
+def _fitted_policy_with_schema():
+    from lfdkit.gp.kernels.stationary import SE
+    from lfdkit.policies.gp import GPPolicy
+
+    X = np.column_stack([np.linspace(0, 1, 8), np.arange(8) % 2, 1 + np.arange(8) % 3])
+    policy = GPPolicy(SE(1.0), optimize=False).fit(X, np.sin(X[:, :1]))
+    policy.input_schema = InputSchema([Variable("phase"), Variable("letter", "categorical", ("C", "G")),
+                                       Variable("size", "integer")])
+    return policy
+
+
+@pytest.mark.parametrize("Xs, message", [
+    (np.array([[0.1, 7.0, 1.0]]), "input 'letter' (design column 1) is categorical with levels ['C', 'G']: "
+                                  "an array holds their codes 0..1, got [7] at row(s) [0]"),
+    (np.array([[0.1, 0.5, 1.0]]), "input 'letter' (design column 1) is categorical with levels ['C', 'G']: "
+                                  "an array holds their codes 0..1, got [0.5]"),
+    (np.array([[0.1, 1.0, 1.5]]), "input 'size' (design column 2) is an integer variable, got [1.5] at row(s) [0]"),
+    (np.array([[0.1, 1.0, 1.0], [np.nan, 1.0, 1.0]]), "input 'phase' (design column 0) has non-finite values [nan] "
+                                                      "at row(s) [1]"),
+    (None, "no inputs given (None): pass an (n, d) array or a mapping input name -> values (phase, letter, size)"),
+    ({"phase": [[0.1], [0.2]], "letter": "C", "size": 1}, "input 'phase': expected one value or a 1-D sequence "
+                                                          "of n values, got shape (2, 1)"),
+    ({"phase": np.nan, "letter": "C", "size": 1}, "input 'phase' (design column 0) has non-finite values"),
+    (np.zeros((2, 2)), "inputs must have shape (n, 3) for ['phase', 'letter', 'size'], got (2, 2)"),
+])
+def test_predict_checks_arrays_like_mappings(Xs, message: str) -> None:
+    policy = _fitted_policy_with_schema()
+    with pytest.raises(DataError) as info:
+        policy.predict(Xs)
+    assert str(info.value).startswith(message)
+    assert isinstance(info.value, ValueError)  # as the shape errors of the policies always were
+    assert policy.predict(np.array([[0.1, 1.0, 3.0]])).mean.shape == (1, 1)
+
+
+def test_predict_without_schema_names_the_column() -> None:
+    policy = _fitted_policy_with_schema()
+    policy.input_schema = None
+    with pytest.raises(DataError, match=r"inputs have non-finite values in column\(s\) \[2\] at row\(s\) \[0\]"):
+        policy.predict(np.array([[0.1, 1.0, np.inf]]))
+    with pytest.raises(DataError, match=r"no inputs given \(None\): pass an \(n, d\) array$"):
+        policy.predict(None)
+    with pytest.raises(DataError, match=r"query inputs have shape \(4, 1\), but the policy takes 3 input columns"):
+        policy.predict(np.zeros(4))

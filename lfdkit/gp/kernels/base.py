@@ -43,6 +43,9 @@ Rules:
   ``active_dims`` wherever they start (:meth:`Kernel._inputs_on_active_dims`).
 - A kernel that depends on the sample index rather than the input value (like White) sets
   ``index_dependent = True``; exact inference then does not use the replicated path.
+- ``input_type`` declares what the columns a kernel sees must hold (default ``"real"``; see
+  :attr:`Kernel.input_type`): ``lfdkit validate`` compares it with the types of the task inputs
+  behind those columns, so that e.g. a categorical kernel on the real phase is refused.
 - :func:`lfdkit.testing.kernels.check_kernel` runs the contract every kernel must satisfy.
 
 Common constructor keywords (``**hp`` above): ``fixed`` (names of parameters never optimised),
@@ -90,6 +93,12 @@ class Kernel(ABC):
     #: True when k depends on the sample index, not only on the inputs (White). Such a
     #: kernel breaks the replication identity, so exact inference then uses the full path.
     index_dependent: ClassVar[bool] = False
+    #: What the input columns this kernel sees must hold, checked against the task's input types
+    #: by ``lfdkit validate``: ``"real"`` (real or integer inputs; the default), ``"integer"``,
+    #: ``"categorical"`` (category codes), ``"se3"`` (pose columns), ``"any"`` (k does not depend
+    #: on the input values, e.g. Constant), or ``None``: a combination whose :meth:`children`
+    #: are checked instead (each on the columns it selects).
+    input_type: ClassVar[str | None] = "real"
 
     def __init__(
         self,
@@ -101,6 +110,9 @@ class Kernel(ABC):
         transform: str = "exp",
     ):
         self.active_dims: list[int] | None = None if active_dims is None else [int(i) for i in active_dims]
+        if self.active_dims is not None and (not self.active_dims or min(self.active_dims) < 0):
+            raise ValueError(f"{self.type_name or type(self).__name__} kernel: active_dims must list at least one "
+                             f"input column >= 0 (leave active_dims out for all columns), got {self.active_dims}")
         self._params: dict[str, Parameter] = {}
         self._fixed = set(fixed)
         self._bounds = dict(bounds or {})
@@ -290,6 +302,7 @@ class Composite(Kernel):
     """
 
     kernels: list[Kernel]
+    input_type: ClassVar[str | None] = None  # each child is checked on its own columns
 
     def children(self) -> list[Kernel]:
         return list(self.kernels)

@@ -52,6 +52,7 @@ class IntegerKernel(Kernel):
     """
 
     type_name = "integer"
+    input_type = "integer"
 
     def __init__(self, kernel: Kernel, warp: str = "identity", *, knots: Sequence[float] | None = None,
                  increments: Sequence[float] | Parameter | None = None, low: float = 0.0, high: float = 1.0,

@@ -192,6 +192,7 @@ class SE3Stationary(Kernel):
     """
 
     type_name = "se3"
+    input_type = "se3"
 
     def __init__(self, form: str = "se", nu: float = 2.5, lengthscale: float | Parameter | None = None,
                  variance: float | Parameter = 1.0, rho: Sequence[float] = (0.5, 0.5),
@@ -299,6 +300,7 @@ class SE3Dot(Kernel):
     """
 
     type_name = "se3_dot"
+    input_type = "se3"
 
     def __init__(self, variance: float | Parameter = 1.0, bias: float | Parameter = 0.0,
                  rho: Sequence[float] = (0.5, 0.5), active_dims: Sequence[int] | None = None, **hp: Any):
