@@ -110,25 +110,38 @@ def collect(pm: pluggy.PluginManager | None = None) -> Registry:
             plugin_name = impl.plugin_name
             package, version = providers.get(id(impl.plugin), ("lfdkit", _lfdkit_version()))
             others = [p for p in pm.get_plugins() if p is not impl.plugin]
-            results: list[Any] = pm.subset_hook_caller(hook_name(kind), remove_plugins=others)()
+            where = f"the lfdkit plugin {plugin_name!r} of {package} {version}"
+            try:
+                results: list[Any] = pm.subset_hook_caller(hook_name(kind), remove_plugins=others)()
+            except Exception as exc:  # a broken third-party hook is a user-facing error
+                raise PluginError(
+                    f"{where}: {hook_name(kind)} failed: {type(exc).__name__}: {exc}; fix or uninstall "
+                    f"that package, or set LFDKIT_DISABLE_PLUGIN_AUTOLOAD=1"
+                ) from exc
             for classes in results:
-                for cls in classes or []:
-                    _check_spec_class(cls, kind, plugin_name)
+                if classes is None:
+                    continue
+                if not isinstance(classes, (list, tuple)):
+                    raise PluginError(f"{where}: {hook_name(kind)} returned {classes!r}, not a list of "
+                                      "ComponentSpec subclasses")
+                for cls in classes:
+                    _check_spec_class(cls, kind, where)
                     registry.add(Entry(kind, cls.type_name(), cls, plugin_name, package, version))
     return registry
 
 
-def _check_spec_class(cls: Any, kind: str, plugin: str) -> None:
+def _check_spec_class(cls: Any, kind: str, where: str) -> None:
+    """``where`` names the plugin and its package (``the lfdkit plugin 'x' of pkg 1.0``)."""
     from lfdkit.spec.base import ComponentSpec
 
     if not (isinstance(cls, type) and issubclass(cls, ComponentSpec)):
-        raise PluginError(f"plugin {plugin!r}: {hook_name(kind)} returned {cls!r}, not a ComponentSpec subclass")
+        raise PluginError(f"{where}: {hook_name(kind)} returned {cls!r}, not a ComponentSpec subclass")
     if cls.kind != kind:
         raise PluginError(
-            f"plugin {plugin!r}: {cls.__name__} declares kind {cls.kind!r} but was returned by {hook_name(kind)}"
+            f"{where}: {cls.__name__} declares kind {cls.kind!r} but was returned by {hook_name(kind)}"
         )
     if "type" not in cls.model_fields or cls.model_fields["type"].default in (None, ...):
-        raise PluginError(f"plugin {plugin!r}: {cls.__name__} needs a field type: Literal[...] = '<name>'")
+        raise PluginError(f"{where}: {cls.__name__} needs a field type: Literal[...] = '<name>'")
 
 
 def installed_distribution_version(name: str) -> str | None:

@@ -188,3 +188,38 @@ def test_broken_plugin_named_in_error(tmp_path: Path) -> None:
     assert res.returncode == 2
     assert "'broken'" in res.stderr and "lfdkit-broken 0.3.1" in res.stderr and "does_not_exist_anywhere" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def _plugin_folder(root: Path, name: str, source: str) -> Path:
+    """A plugin module with its distribution metadata (what pip would install), on a folder for PYTHONPATH."""
+    root.mkdir()
+    (root / f"plug_{name}.py").write_text(textwrap.dedent(source))
+    info = root / f"lfdkit_{name}-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: lfdkit-{name}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[lfdkit]\n{name} = plug_{name}\n")
+    return root
+
+
+@pytest.mark.parametrize("name, body, message", [
+    ("raisehook", 'raise RuntimeError("boom in plugin")',
+     "the lfdkit plugin 'raisehook' of lfdkit-raisehook 0.1: lfdkit_register_kernels failed: RuntimeError: "
+     "boom in plugin"),
+    ("badreturn", "return 5",
+     "the lfdkit plugin 'badreturn' of lfdkit-badreturn 0.1: lfdkit_register_kernels returned 5, not a list of "
+     "ComponentSpec subclasses"),
+    ("badclass", 'return ["se"]',
+     "the lfdkit plugin 'badclass' of lfdkit-badclass 0.1: lfdkit_register_kernels returned 'se', not a "
+     "ComponentSpec subclass"),
+])
+def test_broken_hook_named_in_error(tmp_path: Path, name: str, body: str, message: str) -> None:
+    folder = _plugin_folder(tmp_path / "site", name, f"""
+        import lfdkit
+
+        @lfdkit.hookimpl
+        def lfdkit_register_kernels():
+            {body}
+        """)
+    res = lfdkit_cli("plugins", pythonpath=folder)
+    assert res.returncode == 2
+    assert message in res.stderr and "Traceback" not in res.stderr, res.stderr
