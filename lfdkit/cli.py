@@ -25,12 +25,23 @@ from lfdkit.errors import LfdkitError, SpecError
 EXIT_USER_ERROR = 2
 
 
+def _non_negative_int(text: str) -> int:
+    """argparse type: a whole number >= 0 (seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lfdkit", description="Robot learning from demonstration with Gaussian processes.")
     p.add_argument("--version", action="version", version=f"lfdkit {__version__}")
     p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     p.add_argument("--trace-hooks", action="store_true", help="print every plugin hook call on stderr")
-    p.add_argument("--threads", type=int, default=None, metavar="N",
+    p.add_argument("--threads", type=_non_negative_int, default=None, metavar="N",
                    help="torch threads for the numerics (default: $LFDKIT_THREADS or 1; small dense GP "
                         "problems are fastest on one thread, and much slower on several when cores are busy)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
@@ -38,7 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a task: acquire, align, learn, adapt, execute, evaluate, report")
     r.add_argument("task", type=Path, help="task file (YAML)")
     r.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<task name>)")
-    r.add_argument("--seed", type=int, default=None, help="override the task's seed")
+    r.add_argument("--seed", type=_non_negative_int, default=None, help="override the task's seed (>= 0)")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
 
     v = sub.add_parser("validate", help="check task files; one line per problem")
@@ -101,7 +112,14 @@ def _cmd_schema(args: argparse.Namespace) -> int:
 
 def _set_threads(n: int | None) -> None:
     if n is None:
-        n = int(os.environ.get("LFDKIT_THREADS", "1") or 1)
+        text = os.environ.get("LFDKIT_THREADS", "").strip() or "1"
+        try:
+            n = int(text)
+        except ValueError:
+            n = -1
+        if n < 0:
+            raise LfdkitError(f"LFDKIT_THREADS: expected a whole number of threads >= 0 (0: torch's default), "
+                              f"got {text!r}")
     if n > 0:
         import torch
 

@@ -4,6 +4,11 @@ Each protocol takes the :class:`lfdkit.pipeline.RunContext`, refits fresh
 policies from the task's spec where it needs to, and records metrics
 (``ctx.metrics``: scalars and per-fold lists) and details (``ctx.details``).
 The metric functions themselves are numerics in :mod:`lfdkit.metrics`.
+
+A protocol declares, with :func:`protocol`, which ``evaluate`` settings it reads (``uses``:
+any of ``test``, ``test_fraction``, ``stratify``, ``variants``, ``splits``) and the model of its
+``evaluate.options``; ``lfdkit validate`` then reports settings it would ignore and bad or
+unknown options at their lines. A protocol registered without a declaration is not checked.
 """
 
 from __future__ import annotations
@@ -12,12 +17,78 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from lfdkit.data.demonstration import Dataset
-from lfdkit.errors import DataError
+from lfdkit.errors import DataError, SpecError
+from lfdkit.spec.types import PositiveFloat, PositiveInt
 
 if TYPE_CHECKING:
     from lfdkit.pipeline import RunContext
+
+
+class NoOptions(BaseModel):
+    """A protocol without options: every key of ``evaluate.options`` is an error."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+class OnlineAdaptationOptions(BaseModel):
+    """``evaluate.options`` of ``online_adaptation``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    step: PositiveInt = Field(5, description="adapt every step phase samples (fewer than the samples of "
+                                             "a held-out demonstration)")
+    via_variance: PositiveFloat = Field(1e-6, description="via-point variance of each observation, output units^2")
+    max_obs: PositiveInt = Field(200, description="at most this many observed samples per step")
+
+
+def protocol(*, uses: tuple[str, ...] = (), options: type[BaseModel] = NoOptions
+             ) -> Callable[[Callable[[RunContext], None]], Callable[[RunContext], None]]:
+    """Declare what an evaluation protocol reads: the ``evaluate`` settings in ``uses`` and its
+    ``evaluate.options`` model (pydantic, ``extra="forbid"``); see the module docstring."""
+
+    def mark(fn: Callable[[RunContext], None]) -> Callable[[RunContext], None]:
+        fn.uses = frozenset(uses)  # type: ignore[attr-defined]
+        fn.options = options  # type: ignore[attr-defined]
+        return fn
+
+    return mark
+
+
+def option_problems(name: str, options: dict[str, Any],
+                    protocols: dict[str, Callable[..., Any]] | None = None) -> list[tuple[tuple[Any, ...], str]]:
+    """Problems of ``evaluate.options`` for protocol ``name`` as (location, message) pairs."""
+    fn = (PROTOCOLS if protocols is None else protocols).get(name)
+    model = getattr(fn, "options", None)
+    if model is None:
+        return []
+    try:
+        model.model_validate(options)
+    except ValidationError as exc:
+        from lfdkit.spec.validate import _message
+
+        out = []
+        for err in exc.errors(include_url=False):
+            loc = ("evaluate", "options", *err["loc"])
+            msg = _message(err)
+            if err["type"] == "extra_forbidden":
+                known = ", ".join(model.model_fields) or "none"
+                msg = f"protocol {name!r} has no option {err['loc'][0]!r} (its options: {known})"
+            out.append((loc, msg))
+        return out
+    return []
+
+
+def protocol_options(ctx: RunContext) -> Any:
+    """The validated ``evaluate.options`` of the task's protocol (defaults filled in)."""
+    name = ctx.task.evaluate.protocol
+    model = getattr(PROTOCOLS.get(name), "options", None) or NoOptions
+    problems = option_problems(name, ctx.task.evaluate.options)
+    if problems:
+        raise SpecError([f"{'.'.join(map(str, loc))}: {msg}" for loc, msg in problems])
+    return model.model_validate(ctx.task.evaluate.options)
 
 
 def score(name: str, Y: np.ndarray, pred: Any) -> float:
@@ -76,7 +147,12 @@ def _stratified_split(ctx: RunContext) -> tuple[Dataset, Dataset]:
     spec = ctx.task.evaluate
     data = ctx.dataset
     if spec.test is not None:
-        return data.split(spec.test)
+        train, test = data.split(spec.test)
+        if len(train) == 0:
+            held = f" ({len(ctx.holdout)} more are held out by evaluate.holdout)" if ctx.holdout is not None else ""
+            raise DataError(f"evaluate.test names every one of the {len(data)} demonstrations to learn from"
+                            f"{held}; the training set is empty: leave at least one out of 'test'")
+        return train, test
     rng = np.random.default_rng(ctx.seed)  # the same split for every variant
     buckets: dict[tuple[Any, ...], list[str]] = {}
     for d in data:
@@ -116,42 +192,53 @@ def _named_splits(ctx: RunContext) -> None:
         if len(train) == 0 or len(test) == 0:
             part = "train" if len(train) == 0 else "test"
             raise DataError(f"evaluate.splits.{name}.{part}: no demonstration matches {getattr(split, part)}")
+        both = sorted(set(train.names) & set(test.names))
+        if both:
+            raise DataError(f"evaluate.splits.{name}: the demonstrations {both} match both the train part "
+                            f"{split.train} and the test part {split.test}; a test demonstration must not "
+                            "be learnt from")
         policy = ctx.fit_policy(train)
         _summarise(ctx, [(name, _score(ctx, policy, test))], f"{name}.")
         ctx.details.setdefault("splits", {})[name] = {"train": len(train), "test": len(test)}
 
 
-def _with_variants(protocol: Callable[[RunContext, Any, str], None]) -> Callable[[RunContext], None]:
-    """Run ``protocol`` for the task's policy, then for every variant, then the named splits."""
+def _with_variants(fold: Callable[[RunContext, Any, str], None], uses: tuple[str, ...] = ()
+                   ) -> Callable[[RunContext], None]:
+    """Run ``fold`` for the task's policy, then for every variant, then the named splits."""
 
     def run(ctx: RunContext) -> None:
-        protocol(ctx, None, "")
+        protocol_options(ctx)
+        fold(ctx, None, "")
         variants = ctx.task.evaluate.variants
         for name, variant in ctx.progress.track(list(variants.items()), "variants") if variants else ():
-            protocol(ctx, variant.policy, f"{name}.")
+            fold(ctx, variant.policy, f"{name}.")
         _named_splits(ctx)
 
-    run.__doc__ = protocol.__doc__
-    return run
+    run.__doc__ = fold.__doc__
+    return protocol(uses=("variants", "splits", *uses))(run)
 
 
+@protocol(options=OnlineAdaptationOptions)
 def online_adaptation(ctx: RunContext) -> None:
     """For each held-out demonstration (``evaluate.holdout``): at every ``step`` phase samples,
     condition the learnt policy on the motion observed so far (via-points) and measure the MSPE
     (thesis 6.114) of the rest against the truth, demonstrations-only vs adaptive; reports the
-    final-third MSPEs and their ratio. Options: ``step`` (samples, default 5), ``via_variance``
-    (output units squared, default 1e-6), ``max_obs`` (default 200)."""
+    final-third MSPEs and their ratio. Options: ``step`` (samples, integer >= 1 and fewer than a
+    held-out demonstration's samples, default 5), ``via_variance`` (output units squared, > 0,
+    default 1e-6), ``max_obs`` (integer >= 1, default 200)."""
     from lfdkit.adaptation.online import online_adaptation_mspe
 
     if ctx.holdout is None:
         raise DataError("evaluate: online_adaptation needs held-out demonstrations (evaluate.holdout)")
-    opts = ctx.task.evaluate.options
+    opts = protocol_options(ctx)
     runs = []
     for d in ctx.progress.track(list(ctx.holdout), "online adaptation"):
         X, Y = ctx.design(Dataset([d]))
-        res = online_adaptation_mspe(ctx.policy, X, Y, step=int(opts.get("step", 5)),
-                                     variance=float(opts.get("via_variance", 1e-6)),
-                                     max_obs=int(opts.get("max_obs", 200)))
+        if opts.step >= len(d):
+            raise DataError(f"evaluate.options.step: {opts.step} is not fewer than the {len(d)} samples of the "
+                            f"held-out demonstration {d.name!r}")
+        res = online_adaptation_mspe(ctx.policy, X, Y, step=opts.step, variance=opts.via_variance,
+                                     max_obs=opts.max_obs)
         runs.append((d, Y, res))
     prior = [r["final_prior"] for _, _, r in runs]
     adaptive = [r["final_adaptive"] for _, _, r in runs]
@@ -169,6 +256,6 @@ def online_adaptation(ctx: RunContext) -> None:
 #: Evaluation protocols by name (``evaluate.protocol``); each records into ``ctx.metrics``.
 PROTOCOLS: dict[str, Callable[[RunContext], None]] = {
     "leave_one_out": _with_variants(_leave_one_out),
-    "train_test": _with_variants(_train_test),
+    "train_test": _with_variants(_train_test, uses=("test", "test_fraction", "stratify")),
     "online_adaptation": online_adaptation,
 }

@@ -16,9 +16,15 @@ from lfdkit.spec.base import ComponentSpec
 from lfdkit.spec.types import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt, UnitFloat
 
 
+#: Upper bound of ``resample`` (samples per demonstration): a typo must not exhaust the memory.
+MAX_RESAMPLE = 100_000
+
+
 def _check_resample(n: int | None) -> int | None:
     if n is not None and n < 2:
         raise ValueError("resample needs at least 2 samples")
+    if n is not None and n > MAX_RESAMPLE:
+        raise ValueError(f"resample allows at most {MAX_RESAMPLE} samples per demonstration, got {n}")
     return n
 
 
@@ -46,7 +52,7 @@ class LasaSpec(_InterfaceSpec):
         "all", description="'all' or the demonstration indices 0-6 of each shape")
     subsample: PositiveInt = Field(1, description="keep every k-th of the 1000 samples")
     resample: PositiveInt | None = Field(
-        None, description="instead of subsample: this many evenly spaced samples in time (>= 2)")
+        None, description="instead of subsample: this many evenly spaced samples in time (2 to 100000)")
     accelerations: bool = Field(False, description="also load the channels ddx, ddy (mm/s^2)")
 
     @field_validator("shapes")
@@ -108,7 +114,7 @@ class FilesSpec(_InterfaceSpec):
     format: Literal["auto", "npz", "csv"] = Field("auto", description="file format; auto chooses by suffix")
     subsample: PositiveInt = Field(1, description="keep every k-th sample")
     resample: PositiveInt | None = Field(
-        None, description="instead of subsample: this many evenly spaced samples in time (>= 2)")
+        None, description="instead of subsample: this many evenly spaced samples in time (2 to 100000)")
 
     @field_validator("paths")
     @classmethod
@@ -175,7 +181,7 @@ class SyntheticDoorSpec(_InterfaceSpec):
     tremor_hz: PositiveFloat = Field(9.0, description="tremor frequency, Hz")
     noise: NonNegativeFloat = Field(0.0005, description="sensor noise std. dev. on x, z, m")
     noise_angle: NonNegativeFloat = Field(0.002, description="sensor noise std. dev. on theta, rad")
-    seed: int | None = Field(None, description="fixed seed (default: the task's generator)")
+    seed: NonNegativeInt | None = Field(None, description="fixed seed (default: the task's generator)")
 
     def build(self) -> Any:
         import math
@@ -218,7 +224,7 @@ class LettersSpec(_InterfaceSpec):
     unit_height: PositiveFloat = Field(8.0, description="height of one size unit, mm")
     subsample: PositiveInt = Field(1, description="keep every k-th of the 1000 samples")
     resample: PositiveInt | None = Field(
-        None, description="instead of subsample: this many evenly spaced samples in time (>= 2)")
+        None, description="instead of subsample: this many evenly spaced samples in time (2 to 100000)")
 
     @field_validator("letters")
     @classmethod

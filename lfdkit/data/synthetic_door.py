@@ -142,6 +142,9 @@ class DoorTeacher:
             raise DataError("synthetic_door: pause_probability must be in [0, 1]")
         if self.duration <= 0 or self.pause_duration < 0:
             raise DataError("synthetic_door: need duration > 0 and pause_duration >= 0")
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer))
+                                      or self.seed < 0):
+            raise DataError(f"synthetic_door: seed must be a whole number >= 0, got {self.seed!r}")
 
     def demonstrate(self, radius: float, rng: np.random.Generator, name: str,
                     demo: int = 0) -> Demonstration:

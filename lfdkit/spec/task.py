@@ -8,12 +8,21 @@ assembled from the registry when the schema is first built.
 from __future__ import annotations
 
 from pathlib import Path
+import re
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
 from lfdkit.spec.base import Component
-from lfdkit.spec.types import PositiveInt, UnitFloat, level_text
+from lfdkit.spec.types import NonNegativeInt, PositiveInt, UnitFloat, level_text
+
+#: Upper bounds that keep a typo from exhausting the memory (a dense GP on 10^5 samples per
+#: demonstration is already far beyond what fits).
+MAX_RESAMPLE = 100_000
+MAX_DPI = 1200
+
+#: A task name is the default output folder ``runs/<name>``: one plain path component.
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
 class _Strict(BaseModel):
@@ -36,6 +45,14 @@ class VariableSpec(_Strict):
     @classmethod
     def _numbers_as_text(cls, value: Any) -> Any:
         return [level_text(v) for v in value] if isinstance(value, list) else value
+
+    @field_validator("levels")
+    @classmethod
+    def _distinct_levels(cls, levels: list[str] | None) -> list[str] | None:
+        for i, level in enumerate(levels or []):
+            if level in levels[:i]:
+                raise ValueError(f"level {level!r} is listed twice; each category needs one code")
+        return levels
 
 
 AttrValue = str | int | float
@@ -103,31 +120,85 @@ class EvaluateSpec(_Strict):
         "with the others and are the test executions of protocols such as online_adaptation",
     )
     options: dict[str, AttrValue | list[AttrValue]] = Field(
-        default_factory=dict, description="settings of protocols that need them (see the protocol's docs)"
+        default_factory=dict, description="settings of protocols that need them (see the protocol's docs; "
+        "keys a protocol does not take are errors)"
     )
+
+    def check(self, protocols: dict[str, Any]) -> list[tuple[tuple[Any, ...], str]]:
+        """Settings the chosen protocol would ignore or cannot use, as (location, message) pairs.
+
+        A protocol declares the settings it reads (``uses``) and its ``options`` model (see
+        :func:`lfdkit.evaluation.protocol`); one that declares neither is not checked.
+        """
+        problems: list[tuple[tuple[Any, ...], str]] = []
+        fn = protocols.get(self.protocol)
+        if fn is None:
+            return problems
+        uses = getattr(fn, "uses", None)
+        if uses is not None:
+            for key in ("test", "test_fraction", "stratify", "variants", "splits"):
+                value = getattr(self, key)
+                given = key in self.model_fields_set and value is not None and value != {} and value != []
+                if given and key not in uses:
+                    problems.append((("evaluate", key),
+                                     f"protocol {self.protocol!r} does not use {key!r}; remove it (it would "
+                                     f"be ignored){_where_used(key, protocols)}"))
+            if "test" in uses and self.test is not None:
+                for key in ("test_fraction", "stratify"):
+                    if key in self.model_fields_set and getattr(self, key) is not None:
+                        problems.append((("evaluate", key),
+                                         f"{key!r} is for a random split; 'test' already names the test "
+                                         "demonstrations, so it would be ignored"))
+        from lfdkit.evaluation import option_problems
+
+        problems += option_problems(self.protocol, self.options, protocols)
+        for name, split in self.splits.items():
+            problems += _split_overlap(name, split)
+        return problems
+
+
+def _where_used(key: str, protocols: dict[str, Any]) -> str:
+    users = sorted(n for n, fn in protocols.items() if key in (getattr(fn, "uses", None) or ()))
+    return f"; protocols that use it: {', '.join(users)}" if users else ""
+
+
+def _split_overlap(name: str, split: SplitSpec) -> list[tuple[tuple[Any, ...], str]]:
+    """A split whose train and test selectors select the same kind of demonstrations: when both
+    name the same attributes and share a value of each, those demonstrations are in both parts."""
+    if set(split.train) != set(split.test):
+        return []  # different attributes: an overlap depends on the data (checked when run)
+    shared = {k: [v for v in split.test[k] if v in split.train[k]] for k in split.test}
+    if all(shared.values()):
+        both = ", ".join(f"{k} in {v}" for k, v in shared.items())
+        return [(("evaluate", "splits", name, "test"),
+                 f"demonstrations with {both} would be in both the train and the test part; a test "
+                 "demonstration must not be learnt from")]
+    return []
 
 
 class ReportSpec(_Strict):
     """What the report stage writes besides report.json."""
 
     plots: bool = Field(True, description="write PNG plots into the output folder")
-    dpi: PositiveInt = Field(110, description="resolution of the PNG plots")
+    dpi: PositiveInt = Field(110, le=MAX_DPI, description="resolution of the PNG plots")
 
 
 class TaskSpec(_Strict):
     """A complete task: demonstrations -> alignment -> policy -> adaptation -> robot -> evaluation."""
 
-    name: str = Field(description="task name, copied into report.json")
+    name: str = Field(description="task name, copied into report.json; the default output folder is "
+                                  "runs/<name>, so letters, digits, '-', '_' and '.' only (not first)")
     description: str = Field("", description="free text")
-    seed: int = Field(0, description="seed of every random choice (overridden by --seed)")
+    seed: NonNegativeInt = Field(0, description="seed of every random choice (overridden by --seed)")
     inputs: list[VariableSpec] = Field(
-        default_factory=lambda: [VariableSpec(name="phase")],
+        default_factory=lambda: [VariableSpec(name="phase")], min_length=1,
         description="policy input variables; 'phase' is the normalised time s = (t - t0)/(t_end - t0)",
     )
     outputs: list[str] = Field(min_length=1, description="channels the policy predicts, e.g. [x, y]")
     demonstrations: Component("interface") = Field(description="where demonstrations come from")  # type: ignore[valid-type]
-    resample: PositiveInt | None = Field(
-        None, description="cut each training demonstration to this many evenly spaced samples before learning"
+    resample: int | None = Field(
+        None, strict=True, ge=2, le=MAX_RESAMPLE,
+        description="cut each training demonstration to this many evenly spaced samples before learning"
     )
     derivatives: DerivativesSpec | None = Field(
         None, description="train on derivative observations too (policies that accept them, e.g. gp_derivative)"
@@ -142,6 +213,16 @@ class TaskSpec(_Strict):
     report: ReportSpec = Field(default_factory=ReportSpec, description="plots and report options")
 
     _source_path: Path | None = PrivateAttr(None)
+
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, name: str) -> str:
+        if not NAME_PATTERN.match(name) or len(name) > 100:
+            raise ValueError(
+                f"{name!r} is not a usable task name: it is the default output folder runs/<name>, so use "
+                "1 to 100 letters, digits, '-', '_' and '.' (not first), e.g. 'door-opening'"
+            )
+        return name
 
     @model_validator(mode="before")
     @classmethod
@@ -194,9 +275,19 @@ class TaskSpec(_Strict):
                 problems.append(
                     (("evaluate", "metrics", i), f"unknown metric {name!r}; known: {', '.join(sorted(METRICS))}")
                 )
+        seen: dict[str, int] = {}
         for i, var in enumerate(self.inputs):
+            if var.name in seen:
+                problems.append((("inputs", i, "name"),
+                                 f"input {var.name!r} is already given as inputs[{seen[var.name]}]; "
+                                 "input names must be unique"))
+            seen.setdefault(var.name, i)
             if var.type == "categorical" and not var.levels:
                 problems.append((("inputs", i, "levels"), "a categorical input needs its levels"))
+            elif var.type != "categorical" and var.levels is not None:
+                problems.append((("inputs", i, "levels"),
+                                 f"levels are for categorical inputs only; this input is {var.type} "
+                                 "(remove 'levels' or set type: categorical)"))
         if self.derivatives is not None:
             for out in self.derivatives.channels:
                 if out not in self.outputs:
@@ -207,6 +298,7 @@ class TaskSpec(_Strict):
             problems.append((("outputs",), "output names must be unique"))
         if self.evaluate.protocol == "train_test" and self.evaluate.test is not None and not self.evaluate.test:
             problems.append((("evaluate", "test"), "empty list of test demonstrations"))
+        problems += self.evaluate.check(PROTOCOLS)
         if not problems:
             from lfdkit.spec.kernelcheck import kernel_problems
 

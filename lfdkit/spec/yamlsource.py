@@ -130,13 +130,18 @@ def load_yaml(path: str | Path) -> YamlSource:
 
 def parse_yaml(text: str, path: str = "<string>") -> YamlSource:
     """Parse YAML ``text``; ``path`` is only used in messages."""
-    loader = _Loader(text)
+    try:
+        loader = _Loader(text)  # the reader checks every character here (NUL, control characters)
+    except yaml.reader.ReaderError as exc:
+        raise SpecError([_reader_problem(text, path, exc)]) from None
     try:
         root = loader.get_single_node()
         problems = _check_duplicate_keys(path, root) if root is not None else []
         if problems:
             raise SpecError(problems)
         data = loader.construct_document(root) if root is not None else None
+    except yaml.reader.ReaderError as exc:
+        raise SpecError([_reader_problem(text, path, exc)]) from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
@@ -147,3 +152,14 @@ def parse_yaml(text: str, path: str = "<string>") -> YamlSource:
     finally:
         loader.dispose()
     return YamlSource(path, data, root)
+
+
+def _reader_problem(text: str, path: str, exc: yaml.reader.ReaderError) -> str:
+    """``FILE:LINE:COL: (yaml): ...`` for a character YAML does not allow (NUL, control characters)."""
+    pos = exc.position if isinstance(exc.position, int) and 0 <= exc.position <= len(text) else 0
+    line = text.count("\n", 0, pos) + 1
+    col = pos - (text.rfind("\n", 0, pos) + 1) + 1
+    char = exc.character
+    code = f"#x{ord(char) if isinstance(char, str) else char:04x}"
+    return (f"{path}:{line}:{col}: (yaml): unacceptable character {code}: a task file is text; NUL and "
+            "control characters other than tab and line breaks are not allowed")

@@ -106,3 +106,22 @@ def test_letters_from_mapping(rng):
             lfdkit.build("interface", {"type": "letters", **bad})
     doc = LettersSpec.__doc__ or ""
     assert all(name in doc for name in LettersSpec.model_fields if name != "type")
+
+
+@pytest.mark.parametrize("mapping, message", [
+    ({"type": "synthetic_door", "seed": -1}, "seed: Input should be greater than or equal to 0, got -1"),
+    ({"type": "files", "paths": ["a"], "resample": 10**9}, "resample allows at most 100000 samples"),
+    ({"type": "lasa", "resample": 10**6}, "resample allows at most 100000 samples"),
+    ({"type": "letters", "resample": 10**6}, "resample allows at most 100000 samples"),
+])
+def test_seed_and_resample_bounds(mapping, message):
+    with pytest.raises(SpecError, match=message):
+        lfdkit.build("interface", mapping)
+
+
+def test_door_teacher_refuses_a_negative_seed():
+    from lfdkit.data.synthetic_door import DoorTeacher
+
+    with pytest.raises(DataError, match="synthetic_door: seed must be a whole number >= 0, got -1"):
+        DoorTeacher(seed=-1)
+    assert len(DoorTeacher(radii=(0.5,), samples=10, seed=np.int64(3)).load()) == 2

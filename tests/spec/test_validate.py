@@ -210,3 +210,118 @@ def test_kernel_that_does_not_build_is_reported_as_is(tmp_path: Path) -> None:
     assert ":10:11: policy.kernel: " in msg
     assert "'beta': initial value 4.0 lies outside its bounds" in msg
     assert "does not fit" not in msg
+
+
+# --- audit D: input that used to crash or pass silently -------------------------------------
+
+
+@pytest.mark.parametrize("char, code", [("\x00", "#x0000"), ("\x07", "#x0007"), ("\x1b", "#x001b")])
+def test_control_character_is_located(tmp_path: Path, char: str, code: str) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("name: tiny", f"name: ti{char}ny"))
+    assert msg.endswith(f":1:9: (yaml): unacceptable character {code}: a task file is text; NUL and control "
+                        "characters other than tab and line breaks are not allowed"), msg
+    (msg,) = problems_of(tmp_path, "\x00" + VALID_TASK)
+    assert ":1:1: (yaml): unacceptable character #x0000" in msg
+
+
+@pytest.mark.parametrize("old, new, expected", [
+    ("seed: 1", "seed: -1", ":2:7: seed: Input should be greater than or equal to 0, got -1"),
+    ("report:\n  plots: false", "report:\n  plots: true\n  dpi: 100000",
+     ":20:8: report.dpi: Input should be less than or equal to 1200, got 100000"),
+    ("report:", "resample: 1\nreport:", ":18:11: resample: Input should be greater than or equal to 2, got 1"),
+    ("report:", "resample: 1000000000\nreport:",
+     ":18:11: resample: Input should be less than or equal to 100000, got 1000000000"),
+    ("outputs: [x, y]", "outputs: [x, y]\ninputs: []",
+     ":7:9: inputs: List should have at least 1 item after validation, not 0"),
+])
+def test_bounds_of_top_level_numbers(tmp_path: Path, old: str, new: str, expected: str) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace(old, new))
+    assert msg.endswith(expected), msg
+
+
+@pytest.mark.parametrize("name", ["''", "../../x", "a/b", "..", ".hidden", "'a b'", "x" * 101])
+def test_task_name_must_be_a_plain_folder_name(tmp_path: Path, name: str) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("name: tiny", f"name: {name}"))
+    assert ":1:7: name: " in msg and "is not a usable task name" in msg and "runs/<name>" in msg
+
+
+def test_plain_task_names_are_accepted(tmp_path: Path) -> None:
+    path = tmp_path / "ok.yaml"
+    path.write_text(VALID_TASK.replace("name: tiny", "name: door_2-v1.5"))
+    assert load_task_file(path).name == "door_2-v1.5"
+
+
+INPUTS_TASK = VALID_TASK.replace("outputs: [x, y]", "outputs: [x, y]\ninputs:\nINPUTS")
+
+
+@pytest.mark.parametrize("inputs, expected", [
+    ("  - {name: phase}\n  - {name: phase}",
+     ":9:12: inputs[1].name: input 'phase' is already given as inputs[0]; input names must be unique"),
+    ("  - {name: phase, levels: [a]}",
+     ":8:27: inputs[0].levels: levels are for categorical inputs only; this input is real"),
+    ("  - {name: phase}\n  - {name: hand, type: categorical, levels: [a, b, a]}",
+     ":9:45: inputs[1].levels: Value error, level 'a' is listed twice"),
+])
+def test_input_list_problems(tmp_path: Path, inputs: str, expected: str) -> None:
+    (msg,) = problems_of(tmp_path, INPUTS_TASK.replace("INPUTS", inputs))
+    assert expected in msg, msg
+
+
+EVALUATE = "evaluate:\n  protocol: leave_one_out\n  metrics: [rmse, r2, nlpd, coverage95]\n"
+
+
+def evaluate_task(lines: str, protocol: str = "leave_one_out") -> str:
+    return VALID_TASK.replace(EVALUATE, f"evaluate:\n  protocol: {protocol}\n{lines}")
+
+
+@pytest.mark.parametrize("options, expected", [
+    ("{step: 0}", "evaluate.options.step: Input should be greater than 0, got 0"),
+    ("{step: abc}", "evaluate.options.step: Input should be a valid integer, got 'abc'"),
+    ("{step: [1, 2]}", "evaluate.options.step: Input should be a valid integer"),
+    ("{step: 2.7}", "evaluate.options.step: Input should be a valid integer, got 2.7"),
+    ("{max_obs: -5}", "evaluate.options.max_obs: Input should be greater than 0, got -5"),
+    ("{max_obs: 0}", "evaluate.options.max_obs: Input should be greater than 0, got 0"),
+    ("{via_variance: -1}", "evaluate.options.via_variance: Input should be greater than 0, got -1"),
+    ("{stpe: 5}", "evaluate.options.stpe: protocol 'online_adaptation' has no option 'stpe' "
+                  "(its options: step, via_variance, max_obs)"),
+])
+def test_online_adaptation_options(tmp_path: Path, options: str, expected: str) -> None:
+    text = evaluate_task(f"  holdout: {{size: [3]}}\n  options: {options}\n", "online_adaptation")
+    (msg,) = problems_of(tmp_path, text)
+    assert ":18:" in msg and msg.endswith(expected), msg
+
+
+def test_online_adaptation_good_options(tmp_path: Path) -> None:
+    path = tmp_path / "ok.yaml"
+    path.write_text(evaluate_task("  holdout: {size: [3]}\n  options: {step: 3, via_variance: 1, max_obs: 50}\n",
+                                  "online_adaptation"))
+    assert load_task_file(path).evaluate.options == {"step": 3, "via_variance": 1, "max_obs": 50}
+
+
+@pytest.mark.parametrize("protocol, lines, expected", [
+    ("leave_one_out", "  options: {foo: 1}\n",
+     ":17:18: evaluate.options.foo: protocol 'leave_one_out' has no option 'foo' (its options: none)"),
+    ("leave_one_out", "  stratify: [size]\n",
+     ":17:13: evaluate.stratify: protocol 'leave_one_out' does not use 'stratify'; remove it (it would be "
+     "ignored); protocols that use it: train_test"),
+    ("leave_one_out", "  test: [d0]\n", ":17:9: evaluate.test: protocol 'leave_one_out' does not use 'test'"),
+    ("leave_one_out", "  test_fraction: 0.3\n", "evaluate.test_fraction: protocol 'leave_one_out' does not use"),
+    ("online_adaptation", "  holdout: {size: [3]}\n  variants: {b: {policy: {type: gp, kernel: {type: se}}}}\n",
+     "evaluate.variants: protocol 'online_adaptation' does not use 'variants'"),
+    ("train_test", "  test: [d0]\n  stratify: [size]\n",
+     ":18:13: evaluate.stratify: 'stratify' is for a random split; 'test' already names the test demonstrations"),
+])
+def test_settings_the_protocol_would_ignore(tmp_path: Path, protocol: str, lines: str, expected: str) -> None:
+    (msg,) = problems_of(tmp_path, evaluate_task(lines, protocol))
+    assert expected in msg, msg
+
+
+def test_split_whose_test_part_is_learnt_from(tmp_path: Path) -> None:
+    text = evaluate_task("  splits:\n    s: {train: {cat: [a, b]}, test: {cat: [a]}}\n")
+    (msg,) = problems_of(tmp_path, text)
+    assert ":18:37: evaluate.splits.s.test: demonstrations with cat in ['a'] would be in both the train and " \
+           "the test part" in msg
+    path = tmp_path / "ok.yaml"  # disjoint values, or different attributes (checked when run)
+    path.write_text(evaluate_task("  splits:\n    s: {train: {cat: [b]}, test: {cat: [a]}}\n"
+                                  "    t: {train: {cat: [a]}, test: {size: [1]}}\n"))
+    assert set(load_task_file(path).evaluate.splits) == {"s", "t"}
