@@ -5,6 +5,12 @@ Plumbing only: each stage calls components through their protocols
 ``adaptation.apply``, ``backend.execute``) and the evaluation protocols of
 :mod:`lfdkit.evaluation`. Nothing is written before the demonstrations have
 been loaded and checked, and everything is written into ``out`` only.
+
+The output folder is marked as an lfdkit run (:data:`RUN_MARKER`, written before anything else)
+and the marker lists every output as it is written, so that a later run into the same folder,
+after a finished or a failed one, removes exactly the previous run's outputs (and nothing
+else) before writing its own; a non-empty folder without the marker (or, from older versions,
+``report.json``) is refused.
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ from __future__ import annotations
 import inspect
 import json
 import math
+import shutil
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,6 +48,10 @@ def component_errors(what: str) -> Iterator[None]:
         raise LfdkitError(f"{what}: {str(exc).strip() or type(exc).__name__}") from exc
 
 
+#: File marking a folder as an lfdkit run folder; lists the outputs lfdkit wrote there.
+RUN_MARKER = ".lfdkit-run.json"
+
+
 @dataclass
 class RunContext:
     """Everything a stage may need; passed to evaluation protocols and backends."""
@@ -57,6 +68,16 @@ class RunContext:
     details: dict[str, Any] = field(default_factory=dict)  #: larger per-stage results for report.json
     artifacts: list[str] = field(default_factory=list)  #: files written, relative to out_dir
     cache: dict[str, Any] = field(default_factory=dict)  #: in-memory results for plots (not in report)
+    out_ready: bool = False  #: the output folder exists and is marked (:func:`_prepare_out`)
+
+    def add_artifact(self, name: str) -> str:
+        """Record ``name`` (relative to ``out_dir``; a folder ends with ``/``) as an output of this
+        run, in ``artifacts`` and in the folder's marker, before it is written; returns ``name``."""
+        if name not in self.artifacts:
+            self.artifacts.append(name)
+        if self.out_ready:
+            _write_marker(self)
+        return name
 
     @property
     def input_names(self) -> list[str]:
@@ -141,25 +162,90 @@ def run_task(task: TaskSpec, out: str | Path | None = None, seed: int | None = N
              progress: bool = True) -> dict[str, Any]:
     """Run every stage the task asks for and return the report (also written to ``out/report.json``)."""
     out_dir = Path(out) if out is not None else Path("runs") / task.name
+    _check_out(out_dir)
+    seed = task.seed if seed is None else seed
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise LfdkitError(f"seed: expected a whole number >= 0, got {seed!r}")
+    ctx = RunContext(task=task, out_dir=out_dir, rng=np.random.default_rng(seed),
+                     progress=StageProgress(progress), seed=int(seed))
+    _acquire(ctx)
+    _align(ctx)
+    _split_holdout(ctx)
+    _prepare_out(ctx)
+    try:
+        _learn(ctx)
+        _adapt(ctx)
+        _execute(ctx)
+        _evaluate(ctx)
+        return _report(ctx)
+    finally:
+        try:
+            _write_marker(ctx)  # also lists what a backend or plugin appended to ctx.artifacts
+        except OSError:
+            pass  # the error being raised, if any, says more
+
+
+def _check_out(out_dir: Path) -> None:
+    """Refuse an output folder lfdkit cannot or must not write into, before any work is done."""
     if out_dir.exists() and not out_dir.is_dir():
         raise LfdkitError(f"--out {out_dir}: exists and is not a folder")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / "report.json").exists():
+    for parent in out_dir.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise LfdkitError(f"--out {out_dir}: {parent} is a file, not a folder, so it cannot hold "
+                                  "the output folder")
+            break
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not _is_run_folder(out_dir):
         raise LfdkitError(
             f"--out {out_dir}: the folder holds files that are not an lfdkit run; "
             "choose a new or empty folder (a previous run's folder is reused)"
         )
-    seed = task.seed if seed is None else seed
-    ctx = RunContext(task=task, out_dir=out_dir, rng=np.random.default_rng(seed),
-                     progress=StageProgress(progress), seed=seed)
-    _acquire(ctx)
-    _align(ctx)
-    _split_holdout(ctx)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    _learn(ctx)
-    _adapt(ctx)
-    _execute(ctx)
-    _evaluate(ctx)
-    return _report(ctx)
+
+
+def _is_run_folder(out_dir: Path) -> bool:
+    return (out_dir / RUN_MARKER).is_file() or (out_dir / "report.json").is_file()
+
+
+def _previous_outputs(out_dir: Path) -> list[str]:
+    """What earlier runs wrote into ``out_dir``: the marker's list and the old report's artifacts."""
+    names: list[str] = ["report.json"]
+    for file, key in ((RUN_MARKER, "artifacts"), ("report.json", "artifacts")):
+        try:
+            listed = json.loads((out_dir / file).read_text(encoding="utf-8")).get(key, [])
+        except (OSError, ValueError, AttributeError):
+            continue
+        names += [n for n in listed if isinstance(n, str)] if isinstance(listed, list) else []
+    return list(dict.fromkeys(names))
+
+
+def _prepare_out(ctx: RunContext) -> None:
+    """Create or reuse the output folder: mark it, then remove the previous run's outputs."""
+    out_dir = ctx.out_dir
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        old = _previous_outputs(out_dir) if _is_run_folder(out_dir) else []
+        ctx.out_ready = True
+        _write_marker(ctx, extra=old)  # the folder is marked before anything is removed or written
+        root = out_dir.resolve()
+        for name in old:
+            path = (out_dir / name.rstrip("/")).resolve()
+            if path == root or root not in path.parents:
+                continue  # not inside the folder: never lfdkit's to remove
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path)
+            elif path.exists() or path.is_symlink():
+                path.unlink()
+        _write_marker(ctx)
+    except OSError as exc:
+        raise LfdkitError(f"--out {out_dir}: cannot prepare the output folder: {exc}") from None
+
+
+def _write_marker(ctx: RunContext, extra: list[str] | tuple[str, ...] = ()) -> None:
+    if not ctx.out_ready:
+        return
+    marker = {"lfdkit_version": __version__, "task": ctx.task.name,
+              "artifacts": list(dict.fromkeys([*extra, *ctx.artifacts]))}
+    (ctx.out_dir / RUN_MARKER).write_text(json.dumps(marker, indent=2) + "\n", encoding="utf-8")
 
 
 def _acquire(ctx: RunContext) -> None:
@@ -219,8 +305,8 @@ def _learn(ctx: RunContext) -> None:
         info = getattr(ctx.policy, "fit_info", None)
         if info:
             ctx.details["fit"] = _jsonable(info)
+        ctx.add_artifact("policy/")
         save_policy(ctx.policy, ctx.out_dir / "policy")
-        ctx.artifacts.append("policy/")
 
 
 def save_policy(policy: Any, directory: Path) -> None:
@@ -246,7 +332,8 @@ def _execute(ctx: RunContext) -> None:
         return
     with ctx.progress.stage("execute", f"on '{ctx.task.execute.type}'"):
         backend = ctx.task.execute.build()
-        metrics = backend.execute(ctx.policy, ctx)
+        with component_errors(f"execute ({ctx.task.execute.type})"):
+            metrics = backend.execute(ctx.policy, ctx)
         ctx.metrics.update(metrics or {})
 
 
@@ -256,7 +343,7 @@ def _evaluate(ctx: RunContext) -> None:
     protocol = ctx.task.evaluate.protocol
     if protocol == "none":
         return
-    with ctx.progress.stage("evaluate", protocol):
+    with ctx.progress.stage("evaluate", protocol), component_errors(f"evaluate ({protocol})"):
         PROTOCOLS[protocol](ctx)
 
 
@@ -265,7 +352,9 @@ def _report(ctx: RunContext) -> dict[str, Any]:
         if ctx.task.report.plots:
             from lfdkit.report.plots import write_plots
 
-            ctx.artifacts += write_plots(ctx)
+            with component_errors("report (plots)"):
+                for name in write_plots(ctx):
+                    ctx.add_artifact(name)
         report = {
             "task": ctx.task.name,
             "lfdkit_version": __version__,
@@ -277,7 +366,7 @@ def _report(ctx: RunContext) -> dict[str, Any]:
             "metrics": _jsonable(ctx.metrics),
             "timings_s": {},
             "details": _jsonable(ctx.details),
-            "artifacts": sorted(ctx.artifacts),
+            "artifacts": sorted(set(ctx.artifacts)),
         }
     report["timings_s"] = {k: round(v, 4) for k, v in ctx.progress.timings.items()}
     path = ctx.out_dir / "report.json"

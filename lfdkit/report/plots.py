@@ -54,6 +54,8 @@ def _query_sets(ctx: RunContext) -> list[tuple[str, np.ndarray, np.ndarray]]:
 
 def _save(fig: Any, ctx: RunContext, name: str) -> str:
     fig.tight_layout()
+    if hasattr(ctx, "add_artifact"):
+        ctx.add_artifact(name)  # recorded before it is written, so that a later run can remove it
     fig.savefig(ctx.out_dir / name, dpi=ctx.task.report.dpi)
     plt.close(fig)
     return name

@@ -127,3 +127,85 @@ def test_previous_run_folder_is_reused(task_file: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     assert lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet").returncode == 0
     assert lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet").returncode == 0
+
+
+def test_negative_seed_on_the_command_line(task_file: Path, tmp_path: Path) -> None:
+    res = lfdkit_cli("run", str(task_file), "--out", str(tmp_path / "out"), "--seed", "-1")
+    assert_user_error(res, "argument --seed: expected a whole number >= 0, got '-1'")
+    assert not (tmp_path / "out").exists()
+    import lfdkit
+    from lfdkit.errors import LfdkitError
+
+    with pytest.raises(LfdkitError, match="seed: expected a whole number >= 0, got -1"):
+        lfdkit.run(task_file, out=tmp_path / "out", seed=-1)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("value", ["abc", "-2", "1.5"])
+def test_bad_threads_variable(task_file: Path, tmp_path: Path, value: str) -> None:
+    res = lfdkit_cli("run", str(task_file), "--out", str(tmp_path / "out"), env={"LFDKIT_THREADS": value})
+    assert_user_error(res, "LFDKIT_THREADS: expected a whole number of threads >= 0 (0: torch's default), "
+                           f"got '{value}'")
+    assert res.returncode == 2 and not (tmp_path / "out").exists()
+
+
+def test_out_below_a_file(task_file: Path, tmp_path: Path) -> None:
+    res = lfdkit_cli("run", str(task_file), "--out", str(task_file / "sub" / "deeper"))
+    assert_user_error(res, f"{task_file} is a file, not a folder, so it cannot hold the output folder")
+    assert task_file.is_file()
+
+
+FAILING_EVALUATION = ("evaluate:\n  protocol: leave_one_out\n",
+                      "evaluate:\n  protocol: train_test\n  test: [d0, d1, d2, d3]\n")
+
+
+def test_failed_run_into_a_previous_run_folder(task_file: Path, tmp_path: Path) -> None:
+    """The previous run's outputs are removed first: a failed run leaves no stale report.json beside its
+    new policy/, the folder stays an lfdkit run folder (reused next time), and the user's files stay."""
+    good = task_file.read_text().replace("plots: false", "plots: true")
+    task_file.write_text(good)
+    out = tmp_path / "out"
+    assert lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet").returncode == 0
+    assert (out / "policy.png").exists() and (out / "report.json").exists()
+    (out / "notes.txt").write_text("mine")
+    task_file.write_text(good.replace(*FAILING_EVALUATION))
+    res = lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet")
+    assert_user_error(res, "the training set is empty")
+    assert not (out / "report.json").exists() and not (out / "policy.png").exists()
+    assert (out / "policy").is_dir() and (out / "notes.txt").read_text() == "mine"
+    marker = json.loads((out / ".lfdkit-run.json").read_text())
+    assert marker["artifacts"] == ["policy/"]
+    task_file.write_text(good.replace("plots: true", "plots: false"))
+    res = lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet")
+    assert res.returncode == 0, res.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["artifacts"] == ["policy/"]
+    assert sorted(p.name for p in out.iterdir()) == [".lfdkit-run.json", "notes.txt", "policy", "report.json"]
+
+
+def test_default_run_folder_is_reused_after_a_failed_run(task_file: Path, tmp_path: Path) -> None:
+    task_file.write_text(task_file.read_text().replace(*FAILING_EVALUATION))
+    res = lfdkit_cli("run", "task.yaml", "--quiet", cwd=tmp_path)
+    assert_user_error(res, "the training set is empty")
+    assert (tmp_path / "runs" / "tiny" / ".lfdkit-run.json").is_file()
+    task_file.write_text(task_file.read_text().replace(FAILING_EVALUATION[1], FAILING_EVALUATION[0]))
+    res = lfdkit_cli("run", "task.yaml", "--quiet", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "runs" / "tiny" / "report.json").is_file()
+
+
+def test_previous_outputs_outside_the_folder_are_never_removed(task_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (tmp_path / "precious.txt").write_text("keep")
+    (out / ".lfdkit-run.json").write_text(json.dumps({"artifacts": ["../precious.txt", "/etc/hostname", "."]}))
+    res = lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "precious.txt").read_text() == "keep" and (out / "report.json").is_file()
+
+
+def test_task_name_is_not_a_path(task_file: Path, tmp_path: Path) -> None:
+    task_file.write_text(task_file.read_text().replace("name: tiny", "name: ../../escaped"))
+    res = lfdkit_cli("run", "task.yaml", "--quiet", cwd=tmp_path)
+    assert_user_error(res, "task.yaml:1:7: name: ", "is not a usable task name")
+    assert not (tmp_path / "runs").exists() and not (tmp_path.parent / "escaped").exists()

@@ -98,3 +98,70 @@ def test_score_uses_the_predictions_own_distribution() -> None:
 
     assert score("nlpd", Y, T()) == pytest.approx(-stats.t.logpdf(Y, 3.0).mean())
     assert score("coverage95", Y, T()) == 1.0  # 3.0 < t_{0.975, 3} = 3.18
+
+
+def test_test_naming_every_demonstration_says_the_training_set_is_empty(sized_task: Path, tmp_path: Path) -> None:
+    from lfdkit.errors import DataError
+
+    names = ", ".join(f"s{size}_{k}" for size in (1, 2, 3) for k in range(4))
+    sized_task.write_text(TASK.replace("  test_fraction: 0.5\n  stratify: [size]\n", f"  test: [{names}]\n"))
+    with pytest.raises(DataError, match="evaluate.test names every one of the 12 demonstrations to learn from; "
+                                        "the training set is empty"):
+        lfdkit.run(sized_task, out=tmp_path / "out")
+
+
+def test_split_overlap_found_when_run(sized_task: Path, tmp_path: Path) -> None:
+    """Selectors on different attributes can overlap only through the data: refused when they do."""
+    from lfdkit.errors import DataError
+
+    sized_task.write_text(TASK.replace("interpolation: {train: {size: [1, 3]}, test: {size: [2]}}",
+                                       "interpolation: {train: {size: [1, 3]}, test: {group: [g]}}"))
+    folder = sized_task.parent / "demos"
+    t = np.linspace(0, 1, 40)
+    write_npz(Demonstration(name="s1_9", t=t, channels={"y": np.sin(2 * np.pi * t)}, attrs={"size": 1, "group": "g"}),
+              folder / "s1_9.npz")
+    with pytest.raises(DataError, match=r"evaluate.splits.interpolation: the demonstrations \['s1_9'\] match both"):
+        lfdkit.run(sized_task, out=tmp_path / "out")
+
+
+def test_online_adaptation_step_longer_than_a_demonstration(tmp_path: Path) -> None:
+    from lfdkit.errors import DataError
+
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    for k in range(3):
+        t = np.linspace(0, 1, 20)
+        write_npz(Demonstration(name=f"d{k}", t=t, channels={"y": np.sin(2 * np.pi * t) + 0.1 * k},
+                                attrs={"k": k}), folder / f"d{k}.npz")
+    task = tmp_path / "task.yaml"
+    task.write_text("name: online\ndemonstrations: {type: files, paths: [demos/*.npz]}\noutputs: [y]\n"
+                    "policy: {type: gp, kernel: {type: se, lengthscale: 0.2}, noise: 0.01, optimize: false}\n"
+                    "evaluate: {protocol: online_adaptation, holdout: {k: [2]}, options: {step: 20}}\n"
+                    "report: {plots: false}\n")
+    with pytest.raises(DataError, match="evaluate.options.step: 20 is not fewer than the 20 samples of the held-out "
+                                        "demonstration 'd2'"):
+        lfdkit.run(task, out=tmp_path / "out")
+    task.write_text(task.read_text().replace("step: 20", "step: 4"))
+    assert lfdkit.run(task, out=tmp_path / "out")["metrics"]["mspe_ratio"] > 0
+
+
+def test_evaluation_and_plot_failures_are_one_line(sized_task: Path, tmp_path: Path, monkeypatch) -> None:
+    from lfdkit import evaluation
+    from lfdkit.errors import LfdkitError
+
+    def broken(ctx):
+        raise ValueError("cannot score this")
+
+    monkeypatch.setitem(evaluation.PROTOCOLS, "train_test", broken)
+    with pytest.raises(LfdkitError, match=r"^evaluate \(train_test\): cannot score this$"):
+        lfdkit.run(sized_task, out=tmp_path / "out")
+    monkeypatch.undo()
+    from lfdkit.report import plots
+
+    def broken_plot(ctx):
+        raise RuntimeError("no canvas")
+
+    monkeypatch.setattr(plots, "write_plots", broken_plot)
+    sized_task.write_text(TASK.replace("report: {plots: false}", "report: {plots: true}"))
+    with pytest.raises(LfdkitError, match=r"^report \(plots\): no canvas$"):
+        lfdkit.run(sized_task, out=tmp_path / "out2")
