@@ -302,12 +302,13 @@ class TaskSpec(_Strict):
         if not problems:
             from lfdkit.spec.kernelcheck import kernel_problems
 
-            problems += kernel_problems(self.policy, self.inputs)
+            problems += kernel_problems(self.policy, self.inputs, outputs=self.outputs, adapt=self.adapt)
             if self.derivatives is not None:
                 from lfdkit.spec.kernelcheck import derivative_problems
 
                 problems += derivative_problems(self.policy, self.inputs, self.derivatives.wrt)
             for name, variant in self.evaluate.variants.items():
                 if variant.policy is not None:
-                    problems += kernel_problems(variant.policy, self.inputs, ("evaluate", "variants", name, "policy"))
+                    problems += kernel_problems(variant.policy, self.inputs, ("evaluate", "variants", name, "policy"),
+                                                outputs=self.outputs)
         return problems

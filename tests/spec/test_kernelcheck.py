@@ -44,6 +44,15 @@ def loads(tmp_path: Path, text: str):
     return load_task_file(path)
 
 
+def parsed(text: str):
+    """The task's models without ``TaskSpec.check`` (to call the checks one by one)."""
+    import yaml
+
+    from lfdkit.spec.task import TaskSpec
+
+    return TaskSpec.model_validate(yaml.safe_load(text))
+
+
 @pytest.mark.parametrize("kernel, where, message", [
     ("{type: compound_symmetry, active_dims: [phase]}", "policy.kernel",
      "compound_symmetry kernel is for categorical inputs (category codes), but it sees input 'phase' (real)"),
@@ -147,9 +156,13 @@ def test_kernels_of_sub_specs_are_checked(tmp_path: Path) -> None:
 
 
 def test_lmc_sizes_against_the_outputs(tmp_path: Path) -> None:
-    task = loads(tmp_path, PHASE_TASK.replace(
+    text = PHASE_TASK.replace(
         "POLICY", "{type: lmc, kernels: [{type: se}], noise: [0.1, 0.1, 0.1], "
-                  "coregionalization: [{L: [[1.0], [1.0], [1.0]], kappa: [0.1, 0.1, 0.1]}]}"))
+                  "coregionalization: [{L: [[1.0], [1.0], [1.0]], kappa: [0.1, 0.1, 0.1]}]}")
+    lines = problems(tmp_path, text)  # lfdkit validate reports all three, located
+    assert [line.split(": ", 2)[1] for line in lines] == ["policy.noise", "policy.coregionalization[0].L",
+                                                          "policy.coregionalization[0].kappa"]
+    task = parsed(text)
     assert kernel_problems(task.policy, task.inputs) == []  # the outputs are not known
     found = kernel_problems(task.policy, task.inputs, outputs=task.outputs)
     assert found == [
@@ -194,7 +207,10 @@ VIA_TASK = PHASE_TASK.replace("POLICY", "{type: gp, kernel: {type: se}, optimize
     (("0.5", "[0.0, 1.0, 2.0]"), "output", "via-point 0: its output has 3 value(s), but the policy has 2 output(s)"),
 ])
 def test_via_point_widths_against_the_task(tmp_path: Path, point: tuple, where: str, message: str) -> None:
-    task = loads(tmp_path, VIA_TASK.replace("INPUT", point[0]).replace("OUTPUT", point[1]))
+    text = VIA_TASK.replace("INPUT", point[0]).replace("OUTPUT", point[1])
+    (line,) = problems(tmp_path, text)
+    assert f"adapt[0].points[0].{where}: {message}" in line
+    task = parsed(text)
     ((loc, msg),) = kernel_problems(task.policy, task.inputs, outputs=task.outputs, adapt=task.adapt)
     assert loc == ("adapt", 0, "points", 0, where)
     assert msg.startswith(message)
