@@ -16,6 +16,11 @@ reach ``load_state`` as :class:`SavedEntries` (a missing key is such a DataError
 :func:`saved_raw` checks a raw parameter vector against the parameters it sets. A policy
 saved by a newer lfdkit loads with a warning; an unknown ``format`` is refused.
 
+An adapted policy (via-points, products; :mod:`lfdkit.adaptation`) is saved by
+:func:`write_adapted`: ``policy.json`` holds ``adapted`` (its ``type`` and settings, dispatched
+on by :func:`load_policy` through :data:`ADAPTED_TYPES`) and ``parts``, the sub-folders holding
+the wrapped policies in this same format (recursively); ``arrays.npz`` the adaptation's arrays.
+
 A policy with typed inputs (an ``input_schema``, :class:`lfdkit.inputs.InputSchema`) also
 gets ``DIR/inputs.json``: :func:`write_input_schema` is the one writer, called by every
 ``save`` decorated with :func:`saves_input_schema` (all subclasses of
@@ -106,7 +111,8 @@ def _check_version(path: Path, meta: dict[str, Any]) -> None:
 def read_policy_files(directory: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """Read ``policy.json`` and ``arrays.npz``; a missing or malformed file is a :class:`DataError`.
 
-    ``policy.json`` must be a JSON object of this ``format`` with a ``policy`` mapping; a newer
+    ``policy.json`` must be a JSON object of this ``format`` with a ``policy`` mapping (or, for
+    an adapted policy, ``adapted`` and ``parts``, :func:`write_adapted`); a newer
     ``lfdkit_version`` than the installed one gives a warning. Both results are
     :class:`SavedEntries`."""
     d = Path(directory)
@@ -125,7 +131,9 @@ def read_policy_files(directory: str | Path) -> tuple[dict[str, Any], dict[str, 
         raise DataError(f"{meta_path}: not an lfdkit policy this lfdkit reads (format "
                         f"{meta.get('format')!r}, expected {FORMAT!r})")
     _check_version(meta_path, meta)
-    if not isinstance(meta.get("policy"), dict):
+    if "adapted" in meta:
+        _check_adapted(meta_path, meta)
+    elif not isinstance(meta.get("policy"), dict):
         raise DataError(f"{meta_path}: 'policy' must be the policy's mapping (with 'type'), got "
                         f"{json.dumps(meta.get('policy'))[:40]}")
     if not arrays_path.is_file():
@@ -280,14 +288,76 @@ def save_policy(policy: Any, directory: str | Path) -> Path:
     return Path(directory)
 
 
+#: Adapted policies (``policy.json`` with ``adapted: {type: ...}``): type -> "module:Class"; the
+#: class has ``from_saved(spec, arrays, parts)`` (``parts``: the loaded wrapped policies, in order).
+ADAPTED_TYPES = {
+    "via_points": "lfdkit.adaptation.via_points:ViaPointPolicy",
+    "product": "lfdkit.adaptation.product:ProductPolicy",
+}
+
+
+def _check_adapted(path: Path, meta: Mapping[str, Any]) -> None:
+    """``adapted`` is ``{type: one of ADAPTED_TYPES, ...}``; ``parts`` a non-empty list of
+    sub-folder names (relative, inside the folder)."""
+    spec = meta.get("adapted")
+    if not isinstance(spec, dict) or spec.get("type") not in ADAPTED_TYPES:
+        raise DataError(f"{path}: 'adapted' must be an object with 'type' one of {sorted(ADAPTED_TYPES)}, "
+                        f"got {json.dumps(spec)[:60]}")
+    parts = meta.get("parts")
+    if (not isinstance(parts, list) or not parts
+            or not all(isinstance(p, str) and Path(p).parts and not Path(p).is_absolute()
+                       and ".." not in Path(p).parts
+                       for p in parts)):
+        raise DataError(f"{path}: 'parts' must be a non-empty list of sub-folders holding the wrapped "
+                        f"policies (e.g. [\"base\"]), got {json.dumps(parts)[:60]}")
+
+
+def write_adapted(directory: str | Path, spec: dict[str, Any], arrays: dict[str, np.ndarray],
+                  parts: Mapping[str, Any]) -> Path:
+    """Save an adapted policy: each wrapped policy of ``parts`` (sub-folder name -> policy) with
+    :func:`save_policy` (recursively, in the format of this module) into ``directory/NAME``, then
+    ``policy.json`` with ``adapted`` (``spec``, with its ``type``) and ``parts``, and ``arrays``."""
+    d = Path(directory)
+    for name, policy in parts.items():
+        if not hasattr(policy, "save"):
+            raise LfdkitError(f"cannot save the adapted policy: its wrapped policy {name!r} "
+                              f"({type(policy).__name__}) has no save()")
+        save_policy(policy, d / name)
+    return write_policy(d, {"adapted": spec, "parts": list(parts)}, arrays)
+
+
+def _load_adapted(directory: Path, meta: SavedEntries, arrays: SavedEntries) -> Any:
+    import importlib
+
+    spec = SavedEntries(meta["adapted"], meta.source, "adapted: ", "entry")
+    parts = [load_policy(directory / name) for name in meta["parts"]]
+    module, cls = ADAPTED_TYPES[spec["type"]].split(":")
+    where = directory / META_FILE
+    try:
+        return getattr(importlib.import_module(module), cls).from_saved(spec, arrays, parts)
+    except DataError as exc:
+        if str(exc).startswith(str(directory)):
+            raise
+        raise DataError(f"{where}: cannot restore the saved {spec['type']!r} adaptation: {exc}") from None
+    except (LfdkitError, KeyError, IndexError, TypeError, ValueError) as exc:
+        raise DataError(f"{where}: cannot restore the saved {spec['type']!r} adaptation from it and "
+                        f"{ARRAYS_FILE}: {exc}") from None
+
+
 def load_policy(directory: str | Path) -> Any:
     """Build the saved policy through ``lfdkit.build("policy", spec)`` and restore its state,
-    with its ``input_schema`` when ``inputs.json`` is there (checked against the input width)."""
+    with its ``input_schema`` when ``inputs.json`` is there (checked against the input width).
+
+    An adapted policy (``adapted`` in ``policy.json``, written by :func:`write_adapted`) loads its
+    wrapped policies from their sub-folders (``parts``) and re-applies the adaptation."""
     import lfdkit
 
     meta, arrays = read_policy_files(directory)
     check_saved_state(meta, arrays)
     where = Path(directory) / META_FILE
+    if "adapted" in meta:
+        policy = _load_adapted(Path(directory), meta, arrays)
+        return _with_schema(policy, directory)
     try:
         policy = lfdkit.build("policy", dict(meta["policy"]))
     except LfdkitError as exc:
@@ -303,6 +373,12 @@ def load_policy(directory: str | Path) -> Any:
         detail = f"missing entry {exc}" if type(exc) is KeyError else str(exc)
         raise DataError(f"{where}: cannot restore the saved {meta['policy'].get('type')!r} policy "
                         f"from it and {ARRAYS_FILE}: {detail}") from None
+    return _with_schema(policy, directory)
+
+
+def _with_schema(policy: Any, directory: str | Path) -> Any:
+    """``policy`` with the ``input_schema`` of ``directory/inputs.json`` (when there), checked
+    against its input width."""
     schema = read_input_schema(directory)
     if schema is not None:
         width = getattr(policy, "input_dim", None)

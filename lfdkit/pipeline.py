@@ -325,6 +325,16 @@ def _adapt(ctx: RunContext) -> None:
             op = spec.build()
             with component_errors(f"adapt ({spec.type})"):
                 ctx.policy = ctx.call(op.apply, policy=ctx.policy, context=ctx)
+        # the policy that execute/evaluate use; OUT/policy/ stays the learnt one
+        ctx.details["adapt"] = {"operators": [spec.type for spec in ctx.task.adapt]}
+        if hasattr(ctx.policy, "save"):
+            ctx.add_artifact("policy_adapted/")
+            with component_errors("adapt (saving the adapted policy)"):
+                save_policy(ctx.policy, ctx.out_dir / "policy_adapted")
+            ctx.details["adapt"]["policy"] = "policy_adapted/"
+            ctx.progress.note("adapted policy saved to policy_adapted/")
+        else:
+            ctx.progress.note(f"the adapted policy ({type(ctx.policy).__name__}) has no save(); not saved")
 
 
 def _execute(ctx: RunContext) -> None:

@@ -16,6 +16,7 @@ one), so that it predicts from a mapping ``{input name: values}`` like the base 
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from lfdkit.adaptation.gaussian import gaussian_product
 from lfdkit.errors import DataError
 from lfdkit.inputs import InputSchema
+from lfdkit.persist import saves_input_schema, write_adapted
 from lfdkit.policies.base import query_design
 from lfdkit.policies.gp import Prediction
 
@@ -107,3 +109,19 @@ class ProductPolicy:
 
     def __call__(self, Xs: Any) -> np.ndarray:
         return self.predict(Xs).mean
+
+    @saves_input_schema
+    def save(self, directory: str | Path) -> Path:
+        """Save into ``directory``: each combined policy in ``factors/0``, ``factors/1``, ...
+        (its own format, recursively) and ``joint`` in ``policy.json``; :func:`lfdkit.load_policy`
+        reads it."""
+        return write_adapted(directory, {"type": "product", "joint": self.joint}, {},
+                             {f"factors/{i}": p for i, p in enumerate(self.policies)})
+
+    @classmethod
+    def from_saved(cls, spec: Any, arrays: Any, parts: list[Any]) -> "ProductPolicy":
+        """The policy written by :meth:`save` (``parts``: the loaded combined policies)."""
+        joint = spec["joint"]
+        if not isinstance(joint, bool):
+            raise DataError(f"adapted.joint must be true or false, got {joint!r}")
+        return cls(parts, joint=joint)

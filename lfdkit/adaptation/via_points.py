@@ -24,16 +24,18 @@ policies, it predicts from a mapping ``{input name: values}`` as well as from an
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
 from lfdkit.adaptation.gaussian import condition
-from lfdkit.errors import DataError
+from lfdkit.errors import DataError, LfdkitError
 from lfdkit.inputs import InputSchema
+from lfdkit.persist import saves_input_schema, write_adapted
 from lfdkit.policies.base import query_design
 from lfdkit.policies.gp import Prediction
-from lfdkit.uncertainty.correlation import WhiteCorrelation
+from lfdkit.uncertainty.correlation import SECorrelation, WhiteCorrelation
 
 
 def _as_2d(a: Any, name: str) -> np.ndarray:
@@ -101,8 +103,12 @@ class ViaPoints:
             DataError: the via-points' inputs or outputs are not as wide as the (fitted)
                 policy's inputs and outputs.
         """
+        return self.apply_to(copy.deepcopy(policy))
+
+    def apply_to(self, policy: Any) -> "ViaPointPolicy":
+        """Like :meth:`apply`, but wrapping ``policy`` itself (no copy)."""
         self.check_widths(policy)
-        return ViaPointPolicy(copy.deepcopy(policy), self)
+        return ViaPointPolicy(policy, self)
 
     def check_widths(self, policy: Any) -> None:
         """A :class:`DataError` naming the via-point and the widths when ``policy`` (fitted, with
@@ -181,3 +187,37 @@ class ViaPointPolicy:
 
     def __call__(self, Xs: Any) -> np.ndarray:
         return self.predict(Xs).mean
+
+    @saves_input_schema
+    def save(self, directory: str | Path) -> Path:
+        """Save into ``directory``: the base policy in ``base/`` (its own format, recursively) and
+        the via-points (``via_inputs``, ``via_outputs`` with NaN for free outputs, ``via_variance``
+        in ``arrays.npz``; the correlation in ``policy.json``); :func:`lfdkit.load_policy` reads it."""
+        to_spec = getattr(self.via.correlation, "to_spec", None)
+        if to_spec is None:
+            raise LfdkitError(f"cannot save the via-point policy: its correlation "
+                              f"{type(self.via.correlation).__name__} has no to_spec()")
+        return write_adapted(directory, {"type": "via_points", "correlation": to_spec()},
+                             {"via_inputs": self.via.inputs, "via_outputs": self.via.outputs,
+                              "via_variance": self.via.variance}, {"base": self.base})
+
+    @classmethod
+    def from_saved(cls, spec: Any, arrays: Any, parts: list[Any]) -> "ViaPointPolicy":
+        """The policy written by :meth:`save` (``parts``: the loaded base policy)."""
+        if len(parts) != 1:
+            raise DataError(f"'parts' must name one base policy, got {len(parts)}")
+        corr = spec["correlation"]
+        if not isinstance(corr, dict) or corr.get("type") not in ("white", "se"):
+            raise DataError(f"adapted.correlation must be {{type: white}} or {{type: se, lengthscale}}, "
+                            f"got {corr!r}")
+        correlation = (WhiteCorrelation() if corr["type"] == "white"
+                       else SECorrelation(corr.get("lengthscale", 0.1)))
+        inputs, outputs, variance = arrays["via_inputs"], arrays["via_outputs"], arrays["via_variance"]
+        for key in ("via_inputs", "via_outputs", "via_variance"):
+            if arrays[key].ndim != 2:
+                raise DataError(f"{arrays.source}: array {key!r} has shape {arrays[key].shape}, expected 2-D")
+        if not np.isfinite(inputs).all() or np.isinf(outputs).any():
+            raise DataError(f"{arrays.source}: the via-point inputs must be finite and the outputs "
+                            f"finite or NaN (free)")
+        via = ViaPoints(inputs, outputs, variance=variance, correlation=correlation)
+        return via.apply_to(parts[0])
