@@ -82,8 +82,19 @@ class DTWAligner:
                  channels: Sequence[str] | None = None):
         if distance not in ("euclidean", "tci"):
             raise ValueError(f"distance must be 'euclidean' or 'tci', got {distance!r}")
-        if isinstance(reference, str) and reference not in ("medoid", "median_duration"):
-            raise ValueError(f"reference must be 'medoid', 'median_duration' or an index, got {reference!r}")
+        if isinstance(reference, str):
+            if reference not in ("medoid", "median_duration"):
+                raise ValueError(f"reference must be 'medoid', 'median_duration' or an index, got {reference!r}")
+        elif isinstance(reference, bool) or not isinstance(reference, (int, np.integer)):
+            raise DataError(f"align.reference must be 'medoid', 'median_duration' or an integer index, "
+                            f"got {reference!r}")
+        if window is not None and (isinstance(window, bool) or not isinstance(window, (int, np.integer))
+                                   or window < 1):
+            raise DataError(f"align.window must be an integer >= 1 (None: no band), got {window!r}")
+        if n_samples is not None and (isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer))
+                                      or n_samples < 2):
+            raise DataError(f"align.n_samples must be an integer >= 2 (a phase needs a start and an end), "
+                            f"got {n_samples!r}")
         self.distance = distance
         self.reference = reference
         self.window = window
@@ -97,8 +108,17 @@ class DTWAligner:
 
     def sequence(self, demo: Demonstration, channels: Sequence[str]) -> np.ndarray:
         """The sequence DTW compares for ``demo``: ``(T, d)`` channels or the ``(T,)`` TCI."""
-        Y = np.column_stack([demo.column(c) for c in channels])
-        return task_completion_index(Y) if self.distance == "tci" else Y
+        try:
+            Y = np.column_stack([demo.column(c) for c in channels])
+        except DataError as exc:
+            raise DataError(f"align.channels: {exc}") from None
+        if self.distance != "tci":
+            return Y
+        try:
+            return task_completion_index(Y)
+        except DataError:
+            raise DataError(f"align.distance 'tci': demonstration {demo.name!r} does not move in the channels "
+                            f"{list(channels)} (zero path length), so it has no task completion index") from None
 
     def align_with_info(self, demos: Sequence[Demonstration],
                         channels: Sequence[str] | None = None) -> AlignmentResult:
@@ -154,7 +174,7 @@ class DTWAligner:
         K = len(demos)
         if isinstance(self.reference, (int, np.integer)) and not isinstance(self.reference, bool):
             if not -K <= int(self.reference) < K:
-                raise DataError(f"align: reference index {self.reference} out of range for {K} demonstrations")
+                raise DataError(f"align.reference: index {self.reference} out of range for {K} demonstrations")
             return int(self.reference) % K
         if self.reference == "median_duration":
             durations = np.array([d.duration for d in demos])

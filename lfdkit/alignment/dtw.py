@@ -3,8 +3,10 @@
 Sequences are arrays of shape ``(n,)`` (one channel) or ``(n, d)`` (``d`` channels, one row per
 sample). The local distance is the Euclidean norm ``d(a, b) = ||a - b||`` (6.61), i.e. ``|a - b|``
 for one channel — *not* its square. The cumulative distance matrix ``gamma`` (6.60) is computed by
-the compiled C kernels of ``dtaidistance`` (``warping_paths_fast`` with ``inner_dist="euclidean"``);
-the backtracking of Algorithm 5 is a single loop over the path, ``O(n + m)`` steps.
+the compiled C kernels of ``dtaidistance`` (``warping_paths_fast`` with ``inner_dist="euclidean"``)
+when there is no window; with a window it is computed here, one anti-diagonal at a time (the
+matrix ``warping_paths_fast`` returns with a window is wrong for sequences of different lengths:
+cells of the last column are ``inf`` although its distance is finite); the backtracking of Algorithm 5 is a single loop over the path, ``O(n + m)`` steps.
 
 Index convention: 0-based; a warping path is an ``(l, 2)`` int array of pairs ``(i, j)`` from
 ``(0, 0)`` to ``(n - 1, m - 1)`` satisfying the boundary, monotonicity and continuity conditions
@@ -40,8 +42,35 @@ def _pair(y1: np.ndarray, y2: np.ndarray, window: int | None) -> tuple[np.ndarra
         raise DataError(f"dtw: sequences have different dimensions: {a.shape} and {b.shape}")
     kwargs: dict = {"inner_dist": "euclidean"}
     if window is not None:
+        # dtaidistance reads window=0 as "no band" and a negative window corrupts its memory
+        if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
+            raise DataError(f"dtw: window must be an integer >= 1 (None: no band), got {window!r}")
         kwargs["window"] = int(window)
     return a, b, kwargs
+
+
+def _band(n: int, m: int, window: int) -> np.ndarray:
+    """``(n, m)`` mask of dtaidistance's band: ``i - max(0, n - m) - w < j < i + max(0, m - n) + w``."""
+    i = np.arange(n)[:, None]
+    j = np.arange(m)[None, :]
+    return (j > i - max(0, n - m) - window) & (j < i + max(0, m - n) + window)
+
+
+def _gamma_banded(a: np.ndarray, b: np.ndarray, window: int) -> np.ndarray:
+    """Cumulative distance matrix (6.60) inside the band, by anti-diagonals (vectorised)."""
+    A = a.reshape(len(a), -1)
+    B = b.reshape(len(b), -1)
+    n, m = len(A), len(B)
+    cost = np.linalg.norm(A[:, None, :] - B[None, :, :], axis=2)  # ||a_i - b_j|| (6.61)
+    cost[~_band(n, m, window)] = np.inf
+    G = np.full((n + 1, m + 1), np.inf)
+    G[0, 0] = 0.0
+    for k in range(n + m - 1):
+        i = np.arange(max(0, k - m + 1), min(k, n - 1) + 1)
+        j = k - i
+        prev = np.minimum(np.minimum(G[i, j], G[i, j + 1]), G[i + 1, j])
+        G[i + 1, j + 1] = cost[i, j] + prev
+    return G[1:, 1:]
 
 def cumulative_cost(y1: np.ndarray, y2: np.ndarray, window: int | None = None) -> np.ndarray:
     """Cumulative distance matrix ``gamma`` (6.60) of shape ``(n, m)`` under the Euclidean distance.
@@ -52,13 +81,17 @@ def cumulative_cost(y1: np.ndarray, y2: np.ndarray, window: int | None = None) -
     Args:
         y1: ``(n,)`` or ``(n, d)`` first sequence.
         y2: ``(m,)`` or ``(m, d)`` second sequence, same ``d``.
-        window: optional Sakoe-Chiba band (dtaidistance convention: ``|i - j| < window + |n - m|``);
+        window: optional Sakoe-Chiba band, an integer >= 1 (dtaidistance convention, a band of
+            half-width ``window`` about both the diagonal from ``(0, 0)`` and the one to
+            ``(n - 1, m - 1)``: ``i - max(0, n - m) - window < j < i + max(0, m - n) + window``);
             cells outside it are ``inf``. ``None``: no band.
     """
     from dtaidistance import dtw as _dtw
     from dtaidistance import dtw_ndim as _dtw_ndim
 
     a, b, kwargs = _pair(y1, y2, window)
+    if "window" in kwargs:
+        return _gamma_banded(a, b, kwargs["window"])
     if a.ndim == 1:
         _, paths = _dtw.warping_paths_fast(a, b, **kwargs)
     else:

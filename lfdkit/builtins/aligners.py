@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar, Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import ComponentSpec
@@ -37,6 +37,13 @@ class DTWSpec(ComponentSpec):
     channels: list[str] | None = Field(None, description="channels for the distance (default: the outputs)")
     window: NonNegativeInt = Field(0, description="Sakoe-Chiba band in samples; 0 means no band")
     n_samples: PositiveInt | None = Field(None, description="evenly spaced phases to resample onto")
+
+    @field_validator("n_samples")
+    @classmethod
+    def _two_phases(cls, v: int | None) -> int | None:
+        if v is not None and v < 2:
+            raise ValueError(f"n_samples must be at least 2 (a phase needs a start and an end), got {v}")
+        return v
 
     def build(self) -> Any:
         from lfdkit.alignment.align import DTWAligner

@@ -109,3 +109,45 @@ def test_spec_builds_and_validates():
     assert al.distance == "tci" and al.n_samples == 30 and al.channels == ["x"]
     with pytest.raises(lfdkit.errors.SpecError):
         lfdkit.build("aligner", {"type": "dtw", "distance": "manhattan"})
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"window": 0}, "align.window"), ({"window": -1}, "align.window"), ({"window": 2.5}, "align.window"),
+    ({"n_samples": 1}, "align.n_samples"), ({"n_samples": 0}, "align.n_samples"),
+    ({"reference": 2.0}, "align.reference"), ({"reference": True}, "align.reference"),
+])
+def test_bad_settings_are_data_errors_naming_them(kwargs, match):
+    from lfdkit.errors import DataError
+
+    with pytest.raises(DataError, match=match):
+        DTWAligner(**kwargs).align(demos())
+
+
+def test_bad_data_errors_name_the_setting():
+    from lfdkit.errors import DataError
+
+    with pytest.raises(DataError, match=r"align.reference: index 4 out of range for 4"):
+        DTWAligner(reference=4).align(demos())
+    with pytest.raises(DataError, match=r"align.channels: demonstration 'a' has no channel or attr 'z'"):
+        DTWAligner(channels=["z"]).align(demos())
+    still = Demonstration("still", t=np.linspace(0, 1, 30), channels={"x": np.ones(30), "y": np.ones(30)})
+    with pytest.raises(DataError, match=r"align.distance 'tci': demonstration 'still' does not move"):
+        DTWAligner(distance="tci").align([*demos(), still], ["x", "y"])
+
+
+def test_two_samples_and_identical_demonstrations():
+    two = [Demonstration(n, t=np.array([0.0, d]), channels={"x": np.array([0.0, 1.0])}) for n, d in (("a", 1.0), ("b", 2.0))]
+    out = DTWAligner().align(two)
+    np.testing.assert_array_equal(out[1][SOURCE_TIME], [0.0, 2.0])
+    np.testing.assert_array_equal(out[1]["x"], [0.0, 1.0])
+    same = [warped_demo(n, lambda u: u, 50, 1.0) for n in "abc"]
+    res = DTWAligner().align_with_info(same)
+    np.testing.assert_array_equal(res.distances, 0.0)
+    for d in res.demos:
+        np.testing.assert_allclose(d["x"], same[0]["x"])
+
+
+def test_spec_n_samples_must_be_at_least_two():
+    with pytest.raises(lfdkit.errors.SpecError, match="n_samples"):
+        lfdkit.build("aligner", {"type": "dtw", "n_samples": 1})
+    assert lfdkit.build("aligner", {"type": "dtw", "n_samples": 2}).n_samples == 2

@@ -141,3 +141,48 @@ def test_speed_1000_by_1000():
         best = min(best, time.perf_counter() - t0)
     check_path(res.path, 1000, 1000)
     assert best < 0.060  # target 20 ms (benchmarks/dtw.py); generous here for loaded CI machines
+
+
+def brute_gamma_band(y1, y2, window):
+    """brute_gamma inside dtaidistance's band i - max(0, n-m) - w < j < i + max(0, m-n) + w."""
+    a = np.asarray(y1, float).reshape(len(y1), -1)
+    b = np.asarray(y2, float).reshape(len(y2), -1)
+    n, m = len(a), len(b)
+    g = np.full((n, m), np.inf)
+    for i in range(n):
+        for j in range(m):
+            if not i - max(0, n - m) - window < j < i + max(0, m - n) + window:
+                continue
+            d = float(np.linalg.norm(a[i] - b[j]))
+            prev = 0.0 if i == j == 0 else min(g[i - 1, j - 1] if i and j else np.inf,
+                                               g[i - 1, j] if i else np.inf, g[i, j - 1] if j else np.inf)
+            g[i, j] = d + prev
+    return g
+
+
+@pytest.mark.parametrize("dim", [1, 2])
+def test_windowed_gamma_matches_brute_force_for_unequal_lengths(dim):
+    # dtaidistance's warping_paths_fast with a window returns a wrong matrix when n > m (its last
+    # column was inf), so dtw() refused pairs whose dtw_distance is finite, and backtracked a wrong path
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        n, m = rng.integers(1, 12, size=2)
+        w = int(rng.integers(1, 5))
+        y1, y2 = rng.normal(size=(n, dim)), rng.normal(size=(m, dim))
+        ref = brute_gamma_band(y1, y2, w)
+        np.testing.assert_array_equal(np.isinf(cumulative_cost(y1, y2, window=w)), np.isinf(ref))
+        np.testing.assert_allclose(np.nan_to_num(cumulative_cost(y1, y2, window=w), posinf=0),
+                                   np.nan_to_num(ref, posinf=0), rtol=1e-12, atol=1e-12)
+        assert dtw_distance(y1, y2, window=w) == pytest.approx(ref[-1, -1], rel=1e-12)
+        res = dtw(y1, y2, window=w)
+        check_path(res.path, n, m)
+        assert res.distance == pytest.approx(ref[-1, -1], rel=1e-12)
+        assert path_cost(y1, y2, res.path) == pytest.approx(ref[-1, -1], rel=1e-12)
+
+
+@pytest.mark.parametrize("window", [0, -1, 1.5, True])
+def test_bad_window_is_a_data_error(window):
+    # dtaidistance reads 0 as "no band" and a negative window corrupts its memory (abort)
+    for fn in (dtw_distance, cumulative_cost, dtw):
+        with pytest.raises(DataError, match="window"):
+            fn(np.arange(4.0), np.arange(6.0), window=window)
