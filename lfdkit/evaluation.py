@@ -98,14 +98,25 @@ def score(name: str, Y: np.ndarray, pred: Any) -> float:
     (``logpdf(Y)`` and ``interval(level)``, e.g. a Student-t predictive); other
     metrics, and Gaussian predictions, use ``mean`` and ``var``.
     """
-    from lfdkit.metrics import METRICS
+    from lfdkit.errors import NumericalError
+    from lfdkit.metrics import METRICS, _prepare
 
+    # the prediction's own logpdf/interval bypass the metrics' checks: a NaN mean or variance
+    # gave a NaN NLPD and a coverage of 0 (NaN never lies inside an interval), silently
+    _prepare(Y, pred.mean, pred.var)
     if name == "nlpd" and hasattr(pred, "logpdf"):
-        return float(-np.mean(pred.logpdf(Y)))
-    if name == "coverage95" and hasattr(pred, "interval"):
+        value = float(-np.mean(pred.logpdf(Y)))
+    elif name == "coverage95" and hasattr(pred, "interval"):
         lo, hi = pred.interval(0.95)
-        return float(np.mean((Y >= lo) & (Y <= hi)))
-    return float(METRICS[name](Y, pred.mean, pred.var))
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise NumericalError("metric coverage95: the predictive interval holds NaN or inf")
+        value = float(np.mean((Y >= lo) & (Y <= hi)))
+    else:
+        value = float(METRICS[name](Y, pred.mean, pred.var))
+    if not np.isfinite(value):
+        raise NumericalError(f"metric {name}: the score is {value} (the predictive density of a test "
+                             "value underflows or the prediction is degenerate)")
+    return value
 
 
 def _score(ctx: RunContext, policy: Any, test: Dataset) -> dict[str, Any]:

@@ -165,3 +165,38 @@ def test_evaluation_and_plot_failures_are_one_line(sized_task: Path, tmp_path: P
     sized_task.write_text(TASK.replace("report: {plots: false}", "report: {plots: true}"))
     with pytest.raises(LfdkitError, match=r"^report \(plots\): no canvas$"):
         lfdkit.run(sized_task, out=tmp_path / "out2")
+
+
+@pytest.mark.parametrize("name", ["nlpd", "coverage95", "rmse"])
+def test_score_refuses_nan_predictions_instead_of_reporting_nan_or_zero(name) -> None:
+    from scipy import stats
+
+    from lfdkit.errors import NumericalError
+    from lfdkit.evaluation import score
+
+    class T:  # a Student-t prediction whose mean went NaN: logpdf gives NaN, the interval NaN
+        mean, var = np.array([[np.nan], [0.0]]), np.full((2, 1), 3.0)
+
+        def logpdf(self, y):
+            return stats.t.logpdf(y, 3.0, loc=self.mean)
+
+        def interval(self, level):
+            h = stats.t.ppf(0.5 + level / 2, 3.0)
+            return self.mean - h, self.mean + h
+
+    with pytest.raises(NumericalError, match="NaN"):
+        score(name, np.array([[0.0], [1.0]]), T())
+
+
+def test_score_refuses_an_infinite_nlpd() -> None:
+    from lfdkit.errors import NumericalError
+    from lfdkit.evaluation import score
+
+    class P:
+        mean, var = np.zeros((1, 1)), np.ones((1, 1))
+
+        def logpdf(self, y):
+            return np.array([[-np.inf]])
+
+    with pytest.raises(NumericalError, match="metric nlpd: the score is inf"):
+        score("nlpd", np.zeros((1, 1)), P())
