@@ -177,7 +177,14 @@ def _stratified_split(ctx: RunContext) -> tuple[Dataset, Dataset]:
         k = int(round(spec.test_fraction * len(names)))
         test += [names[i] for i in rng.choice(len(names), size=k, replace=False)]
     if not test or len(test) == len(data):
-        raise DataError(f"evaluate: test_fraction {spec.test_fraction} leaves no training or no test demonstration")
+        part = "test" if not test else "training"
+        strata = ""
+        if spec.stratify:
+            sizes = sorted(len(v) for v in buckets.values())
+            strata = (f" (evaluate.stratify {list(spec.stratify)}: {len(buckets)} groups of sizes {sizes}, "
+                      f"round(test_fraction * size) demonstrations tested in each)")
+        raise DataError(f"evaluate.test_fraction: {spec.test_fraction} of the {len(data)} demonstrations leaves no "
+                        f"{part} demonstration{strata}")
     return data.split(test)
 
 

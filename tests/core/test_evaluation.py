@@ -200,3 +200,17 @@ def test_score_refuses_an_infinite_nlpd() -> None:
 
     with pytest.raises(NumericalError, match="metric nlpd: the score is inf"):
         score("nlpd", np.zeros((1, 1)), P())
+
+
+def test_test_fraction_leaving_no_test_demonstration_names_the_setting_and_strata(sized_task: Path,
+                                                                                  tmp_path: Path) -> None:
+    from lfdkit.errors import DataError
+
+    # 4 demonstrations per size: round(0.1 * 4) = 0 tested in each stratum
+    sized_task.write_text(TASK.replace("test_fraction: 0.5", "test_fraction: 0.1"))
+    with pytest.raises(DataError, match=r"evaluate.test_fraction: 0.1 of the 12 demonstrations leaves no test "
+                                        r"demonstration \(evaluate.stratify \['size'\]: 3 groups of sizes \[4, 4, 4\]"):
+        lfdkit.run(sized_task, out=tmp_path / "out")
+    sized_task.write_text(TASK.replace("test_fraction: 0.5", "test_fraction: 0.9"))
+    with pytest.raises(DataError, match=r"evaluate.test_fraction: 0.9 of the 12 demonstrations leaves no training"):
+        lfdkit.run(sized_task, out=tmp_path / "out")
