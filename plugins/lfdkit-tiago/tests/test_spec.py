@@ -65,3 +65,27 @@ def test_plugin_hook_registers_the_backend_and_build_is_lazy():
 def test_admittance_spec_is_a_closed_model():
     with pytest.raises(ValidationError):
         AdmittanceSpec(stiffness=3.0)
+
+
+@pytest.mark.parametrize("bad, field", [
+    ({"duration_s": 1e12}, "duration_s"), ({"settle_s": 1e12}, "settle_s"),
+    ({"policy_samples": 10**12}, "policy_samples"), ({"frames": 10**9}, "frames"),
+    ({"image_size": (100000, 100000)}, "image_size"), ({"door_mass": 1e12}, "door_mass"),
+    ({"hinge_damping": 1e300}, "hinge_damping"), ({"hinge_friction": 1e12}, "hinge_friction"),
+    ({"via_variance": 1e300}, "via_variance"), ({"via_variance": 1e-300}, "via_variance"),
+    ({"via_points": "yes"}, "via_points"), ({"strict_stability": 1}, "strict_stability"),
+    ({"admittance": {"mass": 1e300}}, "mass"), ({"admittance": {"c1": 1e300}}, "c1"),
+    ({"adapt_period_s": 1e-12}, "adapt_period_s"), ({"adapt_period_s": 10.0}, "adapt_period_s"),
+    ({"admittance": {"k_max": 10.0}}, "k_max"), ({"admittance": {"k_max_rot": 1.0}}, "k_max_rot"),
+])
+def test_absurd_values_are_errors_naming_the_setting(bad, field):
+    """Huge/tiny values used to validate and then run for ages, exhaust memory or be a mere warning."""
+    with pytest.raises(ValidationError, match=field):
+        TiagoBackendSpec(**bad)
+
+
+def test_stability_warning_is_located_at_the_setting_not_in_pydantic():
+    with pytest.warns(UserWarning) as rec:
+        TiagoBackendSpec(admittance={"c1": 40.0, "c4": 2.0})
+    assert rec and all(w.filename == "execute.admittance" for w in rec)
+    assert "strict_stability" in str(rec[0].message)

@@ -16,7 +16,7 @@ import numpy as np
 
 from .admittance import AdmittanceParams
 from .door import DoorParams
-from .door_task import DoorRunConfig, DoorRunResult, run_door
+from .door_task import OUTPUTS, DoorRunConfig, DoorRunResult, run_door
 
 
 def _get(context: Any, name: str, default: Any = None) -> Any:
@@ -77,8 +77,30 @@ class TiagoDoorBackend:
             ))
         return configs
 
+    @staticmethod
+    def output_columns(policy: Any, context: Any = None) -> list[int] | None:
+        """Columns of ``policy``'s outputs holding x, z, theta: by the policy's ``output_names``,
+        else by the task's ``outputs`` (``context.task``); None when neither names them.
+
+        Raises ValueError naming the missing outputs (before any simulation is started)."""
+        names = getattr(policy, "output_names", None)
+        where = "the policy's outputs"
+        if names is None:
+            names = _get(_get(context, "task"), "outputs")
+            where = "the task's outputs"
+        if names is None:
+            return None
+        names = [str(n) for n in names]
+        missing = [o for o in OUTPUTS if o not in names]
+        if missing:
+            raise ValueError(
+                f"{where} {names} lack {', '.join(missing)}: pybullet_tiago executes a hand policy with the "
+                f"outputs x, z (m) and theta (rad) (the convention of synthetic_door); use outputs: [x, z, theta]")
+        return [names.index(o) for o in OUTPUTS]
+
     def execute(self, policy: Any, context: Any = None) -> dict[str, Any]:
         """Run the door task(s); returns the metrics dict (see the spec docstring)."""
+        columns = self.output_columns(policy, context)
         out_dir = _get(context, "out_dir")
         out_dir = Path(out_dir) if out_dir is not None else None
         if out_dir is not None:
@@ -86,7 +108,7 @@ class TiagoDoorBackend:
         target = self.config.get("target_angle_deg") or _target_from_task(_get(context, "task")) or 80.0
         adapt = _get(context, "adapt")
         if not callable(adapt) and self.config.get("via_points"):
-            adapt = self.via_point_adapter(policy, float(self.config.get("via_variance", 1e-5)))
+            adapt = self.via_point_adapter(policy, float(self.config.get("via_variance", 1e-5)), columns=columns)
         progress = _progress_fn(_get(context, "progress"))
         results: list[DoorRunResult] = []
         configs = self.run_configs(float(target))
@@ -96,7 +118,7 @@ class TiagoDoorBackend:
                     progress((i + frac) / len(configs), f"r={cfg.door.radius:g} m: {msg}")
 
             results.append(run_door(policy, cfg, out_dir, adapt=adapt if callable(adapt) else None,
-                                    progress=prog, tag=f"_r{cfg.door.radius:g}"))
+                                    progress=prog, tag=f"_r{cfg.door.radius:g}", columns=columns))
         metrics = self._metrics(results, configs)
         artifacts: list[str] = [f for r in results for f in r.frames]
         if out_dir is not None:
@@ -111,14 +133,26 @@ class TiagoDoorBackend:
         return metrics
 
     @staticmethod
-    def via_point_adapter(policy: Any, variance: float, max_obs: int = 40) -> Callable[[np.ndarray, np.ndarray], Any]:
-        """adapt(phases (k,), poses (k, 3)) -> the policy conditioned on (at most max_obs) observations."""
+    def via_point_adapter(policy: Any, variance: float, max_obs: int = 40,
+                          columns: list[int] | None = None) -> Callable[[np.ndarray, np.ndarray], Any]:
+        """adapt(phases (k,), poses (k, 3)) -> the policy conditioned on (at most max_obs) observations.
+
+        ``poses`` are (x, z, theta); ``columns`` are the policy's output columns of x, z, theta (None:
+        0, 1, 2): the via-points are given in the policy's own output order."""
         from lfdkit.adaptation.via_points import ViaPointPolicy, ViaPoints
+
+        cols = list(range(len(OUTPUTS))) if columns is None else list(columns)
+        if sorted(cols) != list(range(len(OUTPUTS))):
+            raise ValueError(f"via_points: true conditions every output of the policy on the observed hand pose, "
+                             f"so its outputs must be exactly x, z, theta (in any order); x, z, theta are its "
+                             f"output columns {cols}")
 
         def adapt(phases: np.ndarray, poses: np.ndarray) -> Any:
             idx = np.unique(np.linspace(0, len(phases) - 1, min(len(phases), max_obs)).round().astype(int))
+            Y = np.empty((len(idx), len(OUTPUTS)))
+            Y[:, cols] = np.asarray(poses)[idx]
             # ViaPointPolicy only reads its base policy, so no deep copy per call is needed
-            return ViaPointPolicy(policy, ViaPoints(np.asarray(phases)[idx, None], np.asarray(poses)[idx], variance))
+            return ViaPointPolicy(policy, ViaPoints(np.asarray(phases)[idx, None], Y, variance))
 
         return adapt
 

@@ -111,15 +111,25 @@ class DoorRunResult:
 class PolicyGrid:
     """The policy mean on a phase grid, interpolated: pose (3,) and d pose / d phase (3,)."""
 
-    def __init__(self, policy: Any, n: int = 401) -> None:
+    def __init__(self, policy: Any, n: int = 401, columns: list[int] | None = None) -> None:
         self.s = np.linspace(0.0, 1.0, n)
         res = policy.predict(self.s[:, None])
         mean = np.asarray(res.mean, float).reshape(n, -1)
         names = getattr(policy, "output_names", None)
-        if names is not None and all(o in list(names) for o in OUTPUTS):
-            mean = mean[:, [list(names).index(o) for o in OUTPUTS]]
+        if names is not None:
+            missing = [o for o in OUTPUTS if o not in list(names)]
+            if missing:
+                raise ValueError(f"door policy outputs {list(names)} lack {', '.join(missing)} (needs x, z, theta)")
+            columns = [list(names).index(o) for o in OUTPUTS]
+        if columns is not None:
+            if max(columns) >= mean.shape[1]:
+                raise ValueError(f"door policy predicts {mean.shape[1]} outputs, but x, z, theta are its "
+                                 f"outputs {columns} (0-based)")
+            mean = mean[:, columns]
         if mean.shape[1] != 3:
             raise ValueError(f"door policy must predict 3 outputs (x, z, theta), got {mean.shape[1]}")
+        if not np.all(np.isfinite(mean)):
+            raise ValueError("door policy predicts non-finite hand poses (NaN/inf)")
         self.mean = mean
         self.dmean = np.gradient(mean, self.s, axis=0)
 
@@ -198,11 +208,14 @@ def run_door(policy: Any, cfg: DoorRunConfig, out_dir: Path | None = None,
              adapt: Callable[[np.ndarray, np.ndarray], Any] | None = None,
              progress: Callable[[float, str], None] | None = None, tag: str = "",
              debug: Callable[[dict], None] | None = None,
-             on_tick: Callable[[UpperBodyController], None] | None = None) -> DoorRunResult:
+             on_tick: Callable[[UpperBodyController], None] | None = None,
+             columns: list[int] | None = None) -> DoorRunResult:
     """Open the door of ``cfg.door`` with ``policy``; see the module docstring.
 
     Args:
         policy: ``predict(Xs (n, 1) phases) -> .mean (n, 3) [x m, z m, theta rad]``.
+        columns: the columns of ``.mean`` holding x, z, theta (None: the first three, or by
+            the policy's ``output_names``); also used for the policies ``adapt`` returns.
         out_dir: where the rendered frames go (None: no frames).
         adapt: ``adapt(phases (k,), poses (k, 3)) -> new policy``; None: plain policy.
         progress: ``progress(fraction, message)``.
@@ -211,14 +224,15 @@ def run_door(policy: Any, cfg: DoorRunConfig, out_dir: Path | None = None,
             WBC state; used by ``benchmarks/wbc.py`` to time other solvers on it).
     """
     wall0 = time.perf_counter()
+    grid = PolicyGrid(policy, cfg.policy_samples, columns)  # a policy of the wrong shape fails before PyBullet starts
     cid = connect()
     try:
-        return _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug, on_tick)
+        return _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug, on_tick, columns)
     finally:
         p.disconnect(cid)
 
 
-def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_tick=None) -> DoorRunResult:
+def _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_tick=None, columns=None) -> DoorRunResult:
     dt = 1.0 / cfg.control_hz
     p.setTimeStep(dt, physicsClientId=cid)
     plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
@@ -271,7 +285,6 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
     p.changeConstraint(cons, maxForce=2000.0, physicsClientId=cid)
     grasp_pos, grasp_rot = tp.copy(), tR.copy()
 
-    grid = PolicyGrid(policy, cfg.policy_samples)
     target = cfg.door.target_angle_deg
     n_ticks = int((cfg.duration + cfg.settle) / dt)
     frame_ticks = set(np.linspace(0, int(cfg.duration / dt), max(cfg.frames, 0)).astype(int).tolist()) if out_dir else set()
@@ -349,10 +362,11 @@ def _run(cid, policy, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_
                 try:
                     new_policy = adapt(np.array(obs_s), np.array(obs_x))
                     if new_policy is not None:
-                        grid = PolicyGrid(new_policy, cfg.policy_samples)
+                        grid = PolicyGrid(new_policy, cfg.policy_samples, columns)
                         adapted += 1
-                except Exception:  # noqa: BLE001 - adaptation is optional; keep the current policy
-                    adapt = None
+                except Exception as exc:  # noqa: BLE001 - never drop the requested adaptation silently
+                    raise RuntimeError(f"online adaptation failed at t = {t:.2f} s (door radius {cfg.door.radius:g} m, "
+                                       f"{len(obs_s)} observations): {type(exc).__name__}: {exc}") from exc
             if progress is not None:
                 progress(min(t / cfg.duration, 1.0), f"door {math.degrees(door.angle()):.1f}/{target:.0f} deg")
         if debug is not None and k % 48 == 0:

@@ -10,7 +10,11 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from lfdkit.spec.base import ComponentSpec
 from lfdkit.spec.types import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt, UnitFloat
 
+StrictBool = Annotated[bool, Field(strict=True)]
+
 #: door radii the default scene keeps inside the right arm's workspace (opened to 80 deg; 0.30-0.85 m tested), m
+#: a rendered frame's width or height, pixels
+ImageSide = Annotated[int, Field(strict=True, ge=16, le=4096)]
 DoorRadius = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.3, le=0.9)]
 
 
@@ -24,21 +28,29 @@ class AdmittanceSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    mass: PositiveFloat = Field(5.0, description="translational virtual inertia m, kg")
-    inertia: PositiveFloat = Field(0.5, description="rotational virtual inertia, kg m^2")
-    zeta: PositiveFloat = Field(1.2, description="damping ratio (>= 1: no oscillation, (5.23))")
-    k_min: PositiveFloat = Field(60.0, description="follower (compliant) stiffness, N/m")
-    k_max: PositiveFloat = Field(600.0, description="leader (stiff) stiffness, N/m")
-    k_min_rot: PositiveFloat = Field(6.0, description="follower rotational stiffness, N m/rad")
-    k_max_rot: PositiveFloat = Field(60.0, description="leader rotational stiffness, N m/rad")
-    c1: PositiveFloat = Field(10.0, description="sigmoid steepness of the role factor (5.36)")
+    mass: PositiveFloat = Field(5.0, le=1e3, description="translational virtual inertia m, kg")
+    inertia: PositiveFloat = Field(0.5, le=1e2, description="rotational virtual inertia, kg m^2")
+    zeta: PositiveFloat = Field(1.2, le=10, description="damping ratio (>= 1: no oscillation, (5.23))")
+    k_min: PositiveFloat = Field(60.0, le=1e5, description="follower (compliant) stiffness, N/m")
+    k_max: PositiveFloat = Field(600.0, le=1e5, description="leader (stiff) stiffness, N/m")
+    k_min_rot: PositiveFloat = Field(6.0, le=1e4, description="follower rotational stiffness, N m/rad")
+    k_max_rot: PositiveFloat = Field(60.0, le=1e4, description="leader rotational stiffness, N m/rad")
+    c1: PositiveFloat = Field(10.0, le=1e3, description="sigmoid steepness of the role factor (5.36)")
     c2: UnitFloat = Field(0.5, description="sigmoid centre in psi (5.36)")
-    c3: PositiveFloat = Field(10.0, description="psi rise rate under interaction (5.37), 1/s")
-    c4: PositiveFloat = Field(0.15, description="psi decay rate without interaction (5.37), 1/s")
-    f_thresh: PositiveFloat = Field(25.0, description="force threshold of interaction, N")
-    tau_thresh: PositiveFloat = Field(6.0, description="torque threshold of interaction, N m")
+    c3: PositiveFloat = Field(10.0, le=1e3, description="psi rise rate under interaction (5.37), 1/s")
+    c4: PositiveFloat = Field(0.15, le=1e3, description="psi decay rate without interaction (5.37), 1/s")
+    f_thresh: PositiveFloat = Field(25.0, le=1e4, description="force threshold of interaction, N")
+    tau_thresh: PositiveFloat = Field(6.0, le=1e3, description="torque threshold of interaction, N m")
     stability_test: Literal["5.40", "profile"] = Field(
         "5.40", description="sufficient condition checked: (5.40), or the tighter profile test")
+
+    @model_validator(mode="after")
+    def _check_order(self) -> "AdmittanceSpec":
+        for lo, hi in (("k_min", "k_max"), ("k_min_rot", "k_max_rot")):
+            if getattr(self, hi) < getattr(self, lo):
+                raise ValueError(f"{hi} ({getattr(self, hi):g}) must be >= {lo} ({getattr(self, lo):g}): "
+                                 "the leader stiffness is the larger one")
+        return self
 
 
 class TiagoBackendSpec(ComponentSpec):
@@ -85,28 +97,38 @@ class TiagoBackendSpec(ComponentSpec):
     type: Literal["pybullet_tiago"] = "pybullet_tiago"
     door_radii: list[DoorRadius] = Field([0.55, 0.75], min_length=1, description="door radii to open, m (0.3-0.9)")
     target_angle_deg: PositiveFloat | None = Field(None, lt=120, description="door target angle, deg (default: the task's)")
-    hinge_damping: NonNegativeFloat = Field(3.0, description="viscous hinge damping, N m s/rad")
-    hinge_friction: NonNegativeFloat = Field(0.2, description="Coulomb hinge friction, N m")
-    door_mass: PositiveFloat = Field(8.0, description="door panel mass, kg")
+    hinge_damping: NonNegativeFloat = Field(3.0, le=100, description="viscous hinge damping, N m s/rad")
+    hinge_friction: NonNegativeFloat = Field(0.2, le=50, description="Coulomb hinge friction, N m")
+    door_mass: PositiveFloat = Field(8.0, le=100, description="door panel mass, kg")
     handle_height: PositiveFloat = Field(0.9, ge=0.7, le=1.1, description="handle height above the floor, m")
-    duration_s: PositiveFloat = Field(6.0, description="time for the policy phase 0 -> 1, s")
-    settle_s: NonNegativeFloat = Field(2.0, description="extra time after the phase reaches 1, s")
+    duration_s: PositiveFloat = Field(6.0, ge=0.5, le=300, description="time for the policy phase 0 -> 1, s")
+    settle_s: NonNegativeFloat = Field(2.0, le=60, description="extra time after the phase reaches 1, s")
     control_hz: PositiveFloat = Field(240.0, ge=60, le=1000, description="control and physics rate, Hz")
-    adapt_period_s: PositiveFloat = Field(0.25, description="period of online observation/adaptation, s")
-    arc_retarget: bool = Field(
+    adapt_period_s: PositiveFloat = Field(0.25, le=300, description="period of online observation/adaptation, s")
+    arc_retarget: StrictBool = Field(
         True, description="re-target the reference onto the door arc fitted to the observed hand positions")
-    via_points: bool = Field(
+    via_points: StrictBool = Field(
         False, description="without an 'adapt' in the context, condition the policy on the observed hand poses "
                            "with lfdkit.adaptation.via_points (thesis 6.6.1)")
-    via_variance: PositiveFloat = Field(1e-5, description="variance of those via-points, output units squared")
-    policy_samples: PositiveInt = Field(401, ge=2, description="phases at which the policy is evaluated (evenly in [0, 1])")
+    via_variance: PositiveFloat = Field(1e-5, ge=1e-12, le=1.0, description="variance of those via-points, output units squared")
+    policy_samples: PositiveInt = Field(401, ge=2, le=100_000, description="phases at which the policy is evaluated (evenly in [0, 1])")
     kinematics: Literal["pytorch_kinematics", "pybullet"] = Field(
         "pytorch_kinematics", description="source of the TCP pose/Jacobian in the control tick (equal to 1e-6)")
     torso_height: NonNegativeFloat = Field(0.2, le=0.35, description="torso lift reference (level 4), m")
-    frames: NonNegativeInt = Field(4, description="rendered frames per radius (PNG)")
-    image_size: tuple[PositiveInt, PositiveInt] = Field((320, 240), description="frame width, height in pixels")
+    frames: NonNegativeInt = Field(4, le=100, description="rendered frames per radius (PNG)")
+    image_size: tuple[ImageSide, ImageSide] = Field((320, 240), description="frame width, height in pixels")
     admittance: AdmittanceSpec = Field(default_factory=AdmittanceSpec, description="admittance parameters")
-    strict_stability: bool = Field(False, description="make a violated admittance stability condition an error")
+    strict_stability: StrictBool = Field(False, description="make a violated admittance stability condition an error")
+
+    @model_validator(mode="after")
+    def _check_times(self) -> "TiagoBackendSpec":
+        if self.adapt_period_s * self.control_hz < 1.0 - 1e-9:
+            raise ValueError(f"adapt_period_s ({self.adapt_period_s:g} s) is shorter than one control tick "
+                             f"(1/control_hz = {1.0 / self.control_hz:.4g} s)")
+        if self.adapt_period_s > self.duration_s:
+            raise ValueError(f"adapt_period_s ({self.adapt_period_s:g} s) is longer than duration_s "
+                             f"({self.duration_s:g} s): the hand would never be observed during the motion")
+        return self
 
     @model_validator(mode="after")
     def _check_admittance(self) -> "TiagoBackendSpec":
@@ -117,7 +139,9 @@ class TiagoBackendSpec(ComponentSpec):
             if self.strict_stability:
                 raise ValueError("admittance: " + "; ".join(problems))
             for msg in problems:
-                warnings.warn(f"pybullet_tiago admittance: {msg}", UserWarning, stacklevel=2)
+                # located at the setting, not at pydantic's frame (whose source line would be printed too)
+                warnings.warn_explicit(f"pybullet_tiago admittance: {msg} (strict_stability: true makes this an error)",
+                                       UserWarning, filename="execute.admittance", lineno=0, module="lfdkit_tiago")
         return self
 
     def build(self) -> Any:
