@@ -171,10 +171,29 @@ class MostLikelyHeteroscedastic:
                  tol_mean: float = 1e-3, tol_cov: float = 1e-2, bias_correction: bool = True,
                  predictive: str = "student_t", dof: float | None = None, nugget: float = 1e-6,
                  z_restarts: int = 1):
+        from lfdkit.errors import SpecError
+
+        def bad(name: str, want: str, value: Any) -> SpecError:
+            return SpecError([f"uncertainty.{name}: must be {want}, got {value!r}"])
+
+        def is_int(v: Any) -> bool:
+            return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+        def is_num(v: Any) -> bool:
+            return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
         if predictive not in ("student_t", "gaussian"):
-            raise ValueError(f"predictive must be 'student_t' or 'gaussian', got {predictive!r}")
-        if int(max_iter) < 1:
-            raise ValueError("max_iter must be >= 1")
+            raise bad("predictive", "'student_t' or 'gaussian'", predictive)
+        if not is_int(max_iter) or max_iter < 1:
+            raise bad("max_iter", "an integer >= 1", max_iter)
+        for name, v in (("tol_mean", tol_mean), ("tol_cov", tol_cov), ("nugget", nugget)):
+            if not is_num(v) or not 0 < v < math.inf:
+                raise bad(name, "a finite number > 0", v)
+        # dof <= 0 (or NaN) gave NaN densities and intervals at every prediction
+        if dof is not None and (not is_num(dof) or not 0 < dof < math.inf):
+            raise bad("dof", "a finite number > 0 or None", dof)
+        if not is_int(z_restarts) or z_restarts < 0:
+            raise bad("z_restarts", "an integer >= 0", z_restarts)
         self.correlation = correlation if correlation is not None else WhiteCorrelation()
         self.kernel = kernel
         self.max_iter = int(max_iter)

@@ -218,3 +218,17 @@ def test_user_save_keeps_the_input_schema(tmp_path):
     policy.save(tmp_path / "p")
     loaded = lfdkit.load_policy(tmp_path / "p")
     np.testing.assert_array_equal(loaded.predict({"phase": [0.25, 0.5]}).mean, policy.predict(np.array([[0.25], [0.5]])).mean)
+
+
+@pytest.mark.parametrize("kwargs,field", [
+    ({"dof": 0.0}, "dof"), ({"dof": -3.0}, "dof"), ({"dof": float("nan")}, "dof"),
+    ({"max_iter": 0}, "max_iter"), ({"max_iter": 2.5}, "max_iter"), ({"tol_mean": 0.0}, "tol_mean"),
+    ({"tol_cov": -1.0}, "tol_cov"), ({"nugget": float("inf")}, "nugget"), ({"z_restarts": -1}, "z_restarts"),
+    ({"predictive": "cauchy"}, "predictive"),
+])
+def test_bad_settings_from_the_python_api_are_spec_errors_naming_them(kwargs, field):
+    from lfdkit.errors import SpecError
+    from lfdkit.uncertainty.heteroscedastic import MostLikelyHeteroscedastic
+
+    with pytest.raises(SpecError, match=rf"^uncertainty\.{field}: must be"):
+        MostLikelyHeteroscedastic(**kwargs)
