@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from lfdkit_tiago.admittance import AdmittanceParams, RoleAdaptiveAdmittance, lyapunov_v2
 from lfdkit_tiago.admittance_plot import plot_role_adaptation
@@ -85,3 +86,25 @@ def test_check_admittance_stability():
 def test_plot_like_fig_5_11(tmp_path):
     out = plot_role_adaptation(tmp_path / "fig_5_11.png")
     assert out.exists() and out.stat().st_size > 10_000
+
+
+def test_python_api_checks_stability_strict_error_warning_otherwise():
+    """docs/admittance-stability.md: strict -> error, else a warning; it used to run unchecked."""
+    import warnings as _w
+
+    bad = AdmittanceParams(k_max=20000.0, c1=40.0, c4=5.0)
+    with pytest.raises(ValueError, match=r"5\.40"):
+        RoleAdaptiveAdmittance(bad, strict=True)
+    with pytest.warns(UserWarning, match=r"5\.40"):
+        RoleAdaptiveAdmittance(bad)
+    with _w.catch_warnings():
+        _w.simplefilter("error")
+        RoleAdaptiveAdmittance(AdmittanceParams(), strict=True)
+
+
+@pytest.mark.parametrize("bad", [dict(mass=-1.0), dict(mass=0.0), dict(zeta=float("nan")), dict(k_max=5.0),
+                                 dict(c2=2.0), dict(f_thresh=float("inf"))])
+def test_invalid_admittance_params_are_errors(bad):
+    """Negative/zero masses gave NaN set-points (sqrt of a negative), silently."""
+    with pytest.raises(ValueError, match="AdmittanceParams"):
+        AdmittanceParams(**bad)

@@ -126,3 +126,21 @@ def test_shortcut_is_taken_when_inequalities_are_inactive():
     a = qp.solve(**v)
     b = qp.solve(shortcut=False, **v)
     np.testing.assert_allclose(a.u, b.u, atol=1e-6)
+
+
+@pytest.mark.parametrize("jac", [np.zeros((6, N - 1)), np.zeros((3, N)), np.zeros((6, N + 2)), np.full((6, N), np.nan)])
+def test_wrong_or_non_finite_jacobian_is_an_error_naming_the_task(jac):
+    """A (6, 7) Jacobian used to fail inside numpy/cvxpy with no hint of which task or array."""
+    from lfdkit_tiago.wbc.tasks import PoseTask
+
+    qp = HierarchicalQP(N, [[PoseTask(N)]])
+    with pytest.raises(ValueError, match=r"WBC task 'ee_pose'"):
+        qp.solve(WbcState(q=np.zeros(N), ee_pose=np.eye(4), ee_jac=jac))
+
+
+@pytest.mark.parametrize("kp, kr", [(-1.0, 10.0), (10.0, float("nan"))])
+def test_negative_or_nan_pose_gains_are_rejected(kp, kr):
+    from lfdkit_tiago.wbc.tasks import PoseTask
+
+    with pytest.raises(ValueError, match="gains"):
+        PoseTask(N, kp=kp, kr=kr)

@@ -18,7 +18,9 @@ stiffness [N m/rad]; the rotational error is a rotation vector in world axes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+import warnings
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -42,6 +44,20 @@ class AdmittanceParams:
     c4: float = 0.03  # 1/s, psi decay rate without interaction
     f_thresh: float = 8.0  # N
     tau_thresh: float = 2.0  # N m
+
+    def __post_init__(self) -> None:
+        # values for which the filter is undefined (NaN, division by zero, an inverted stiffness range)
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"AdmittanceParams.{f.name} must be a finite number, got {v!r}")
+            if f.name != "c2" and not v > 0:
+                raise ValueError(f"AdmittanceParams.{f.name} must be > 0, got {v!r}")
+        if not 0.0 <= self.c2 <= 1.0:
+            raise ValueError(f"AdmittanceParams.c2 must lie in [0, 1], got {self.c2!r}")
+        for lo, hi in (("k_min", "k_max"), ("k_min_rot", "k_max_rot")):
+            if getattr(self, hi) < getattr(self, lo):
+                raise ValueError(f"AdmittanceParams.{hi} ({getattr(self, hi):g}) must be >= {lo} ({getattr(self, lo):g})")
 
     def m_vec(self) -> np.ndarray:
         """(6,) virtual inertia per DoF."""
@@ -74,10 +90,25 @@ class RoleAdaptiveAdmittance:
     Args:
         params: :class:`AdmittanceParams`.
         psi0: initial interaction factor (0 = leader / stiff).
+        strict: a violated stability condition (``check_admittance_stability``) is a ValueError,
+            not a warning.
+        condition: the condition checked, ``"5.40"`` or ``"profile"``.
     """
 
-    def __init__(self, params: AdmittanceParams | None = None, psi0: float = 0.0) -> None:
+    def __init__(self, params: AdmittanceParams | None = None, psi0: float = 0.0, strict: bool = False,
+                 condition: str = "5.40") -> None:
         self.p = params or AdmittanceParams()
+        from .admittance_stability import check_admittance_stability
+
+        # docs/admittance-stability.md: a violated sufficient condition (or zeta < 1) is an error
+        # with strict=True, a warning otherwise
+        problems = check_admittance_stability(self.p, condition=condition)
+        if problems and strict:
+            raise ValueError("admittance: " + "; ".join(problems))
+        for msg in problems:
+            warnings.warn(f"admittance: {msg}", UserWarning, stacklevel=2)
+        if not 0.0 <= psi0 <= 1.0:
+            raise ValueError(f"psi0 must lie in [0, 1], got {psi0!r}")
         self.m = self.p.m_vec()
         self.kmin, self.kmax = self.p.kmin_vec(), self.p.kmax_vec()
         self.e = np.zeros(6)

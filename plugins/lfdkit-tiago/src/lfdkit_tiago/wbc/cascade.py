@@ -49,7 +49,22 @@ class CascadeResult:
 
 def stack_rows(tasks: Sequence[Task], state: WbcState, n: int) -> TaskRows:
     """Stack the rows of the tasks of one level."""
-    rows = [t.rows(state) for t in tasks]
+    rows = []
+    for t in tasks:
+        try:
+            rows.append(t.rows(state))
+        except (IndexError, ValueError, TypeError) as exc:  # e.g. a Jacobian of the wrong shape
+            raise ValueError(f"WBC task {t.name!r} cannot form its rows from the state "
+                             f"(Jacobians must be (6, {n}) and (3, {n})): {exc}") from exc
+    for t, r in zip(tasks, rows):
+        want = {"eq_J": (t.n_eq, n), "eq_xd": (t.n_eq,), "ineq_A": (t.n_ineq, n), "ineq_b": (t.n_ineq,)}
+        for name, shape in want.items():
+            got = np.shape(getattr(r, name))
+            if got != shape:
+                raise ValueError(f"WBC task {t.name!r}: {name} has shape {got}, expected {shape} "
+                                 f"(n_eq={t.n_eq}, n_ineq={t.n_ineq}, {n} joints); check the Jacobians in the state")
+            if not np.all(np.isfinite(getattr(r, name))):
+                raise ValueError(f"WBC task {t.name!r}: {name} is not finite (NaN/inf)")
     return TaskRows(
         np.vstack([r.eq_J for r in rows]) if rows else np.zeros((0, n)),
         np.concatenate([r.eq_xd for r in rows]) if rows else np.zeros(0),

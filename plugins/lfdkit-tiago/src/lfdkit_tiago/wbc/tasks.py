@@ -145,6 +145,8 @@ class PoseTask:
 
     def __init__(self, n: int, kp: float = 10.0, kr: float = 10.0, rows: tuple[int, ...] = (0, 1, 2, 3, 4, 5),
                  name: str = "ee_pose") -> None:
+        if not (np.isfinite(kp) and np.isfinite(kr) and kp >= 0 and kr >= 0):
+            raise ValueError(f"{name}: gains kp, kr must be finite and >= 0 [1/s], got kp={kp!r}, kr={kr!r}")
         self.sel = list(rows)
         self.name = name
         self.n, self.n_eq, self.n_ineq = n, len(self.sel), 0
