@@ -303,6 +303,14 @@ class TaskSpec(_Strict):
             from lfdkit.spec.kernelcheck import kernel_problems
 
             problems += kernel_problems(self.policy, self.inputs, outputs=self.outputs, adapt=self.adapt)
+            # components that depend on the rest of the task (e.g. a backend that needs certain
+            # outputs) say so through an optional ``task_problems(task) -> [(loc, message)]``,
+            # with loc relative to their own section
+            for section in ("execute", "align", "demonstrations"):
+                spec = getattr(self, section, None)
+                check = getattr(spec, "task_problems", None)
+                if check is not None:
+                    problems += [((section, *loc), msg) for loc, msg in check(self)]
             if self.derivatives is not None:
                 from lfdkit.spec.kernelcheck import derivative_problems
 

@@ -89,3 +89,20 @@ def test_stability_warning_is_located_at_the_setting_not_in_pydantic():
         TiagoBackendSpec(admittance={"c1": 40.0, "c4": 2.0})
     assert rec and all(w.filename == "execute.admittance" for w in rec)
     assert "strict_stability" in str(rec[0].message)
+
+
+def test_validate_refuses_a_task_without_the_door_outputs(tmp_path):
+    from pathlib import Path
+
+    from lfdkit.errors import SpecError
+    from lfdkit.spec.validate import load_task_file
+
+    door = (Path(__file__).resolve().parents[3] / "tasks" / "door.yaml").read_text()
+    assert "outputs: [x, z, theta]" in door
+    path = tmp_path / "door.yaml"
+    path.write_text(door.replace("outputs: [x, z, theta]", "outputs: [x, y, theta]"))
+    with pytest.raises(SpecError) as info:
+        load_task_file(path)
+    (line,) = info.value.problems
+    assert ": execute: the task's outputs ['x', 'y', 'theta'] lack z" in line
+    assert TiagoBackendSpec().task_problems(type("T", (), {"outputs": ["theta", "x", "z"]})()) == []

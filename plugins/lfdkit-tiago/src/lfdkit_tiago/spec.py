@@ -144,6 +144,15 @@ class TiagoBackendSpec(ComponentSpec):
                                        UserWarning, filename="execute.admittance", lineno=0, module="lfdkit_tiago")
         return self
 
+    def task_problems(self, task: Any) -> list[tuple[tuple[Any, ...], str]]:
+        """Cross-section check for ``lfdkit validate``: the task's outputs must hold x, z, theta."""
+        missing = [o for o in ("x", "z", "theta") if o not in list(task.outputs)]  # door_task.OUTPUTS
+        if missing:
+            return [((), f"the task's outputs {list(task.outputs)} lack {', '.join(missing)}: pybullet_tiago "
+                         "executes a hand policy with the outputs x, z (m) and theta (rad); "
+                         "use outputs: [x, z, theta]")]
+        return []
+
     def build(self) -> Any:
         from lfdkit_tiago.backend import TiagoDoorBackend
 
