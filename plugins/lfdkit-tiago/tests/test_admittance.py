@@ -68,7 +68,8 @@ def test_lyapunov_v2_non_increasing_when_condition_holds():
 def test_lyapunov_v2_can_increase_when_condition_is_badly_violated():
     p = AdmittanceParams(k_max=20000.0, c1=40.0, c4=5.0)
     assert not stability_condition(p.mass, p.zeta, p.k_min, p.k_max, p.c1, p.c4).holds
-    v = _v2_trace(p, seconds=3.0)
+    with pytest.warns(UserWarning, match=r"violates the sufficient stability condition \(5.40\)"):
+        v = _v2_trace(p, seconds=3.0)
     assert np.max(np.diff(v)) > 0.0
 
 

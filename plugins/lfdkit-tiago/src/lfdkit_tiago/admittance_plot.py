@@ -20,7 +20,8 @@ def simulate_pulse(params: AdmittanceParams, force: float = 15.0, t_on: float = 
 
     Returns arrays (T,): t, force, e [m], psi, gamma, k [N/m], kdot [N/(m s)].
     """
-    adm = RoleAdaptiveAdmittance(params)
+    # the figure's parameters (thesis fig. 5.11) pass the tighter profile test, not (5.40)
+    adm = RoleAdaptiveAdmittance(params, condition="profile")
     n = int(round(t_end / dt))
     out = {k: np.zeros(n) for k in ("t", "force", "e", "psi", "gamma", "k")}
     for i in range(n):
