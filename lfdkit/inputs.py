@@ -75,6 +75,16 @@ class InputSchema:
 
     __hash__ = None  # type: ignore[assignment]  # mutable list of variables
 
+    @classmethod
+    def from_specs(cls, variables: Sequence[Any]) -> "InputSchema":
+        """The schema of a task's ``inputs`` (objects with ``name``, ``type``, ``levels``)."""
+        return cls([Variable(v.name, getattr(v, "type", "real"),
+                             tuple(v.levels) if getattr(v, "levels", None) else None) for v in variables])
+
+    def column_variables(self) -> list[Variable]:
+        """The variable behind each of the ``width`` design columns (an SE(3) pose fills 6)."""
+        return [v for v in self.variables for _ in range(v.width)]
+
     def __repr__(self) -> str:
         return f"InputSchema({self.variables!r})"
 

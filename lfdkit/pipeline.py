@@ -29,7 +29,8 @@ import numpy as np
 from lfdkit import __version__
 from lfdkit.data.demonstration import Dataset
 from lfdkit.errors import DataError, LfdkitError
-from lfdkit.inputs import InputSchema, Variable
+from lfdkit.inputs import InputSchema
+from lfdkit.persist import save_policy  # also imported from here by older code
 from lfdkit.report.progress import StageProgress
 from lfdkit.spec.task import TaskSpec
 
@@ -90,8 +91,7 @@ class RunContext:
     @property
     def schema(self) -> InputSchema:
         """The typed inputs of the task (column layout of the design matrix)."""
-        return InputSchema([Variable(v.name, v.type, tuple(v.levels) if v.levels else None)
-                            for v in self.task.inputs])
+        return InputSchema.from_specs(self.task.inputs)
 
     def design(self, data: Dataset) -> tuple[np.ndarray, np.ndarray]:
         """``X (N, D)``, ``Y (N, m)`` of ``data`` for this task's inputs and outputs."""
@@ -307,14 +307,6 @@ def _learn(ctx: RunContext) -> None:
             ctx.details["fit"] = _jsonable(info)
         ctx.add_artifact("policy/")
         save_policy(ctx.policy, ctx.out_dir / "policy")
-
-
-def save_policy(policy: Any, directory: Path) -> None:
-    """``policy.save(directory)`` plus its typed inputs (``inputs.json``) when it has them
-    (:func:`lfdkit.persist.save_policy`, the writer ``Policy.save`` uses too)."""
-    from lfdkit.persist import save_policy as _save
-
-    _save(policy, directory)
 
 
 def _adapt(ctx: RunContext) -> None:

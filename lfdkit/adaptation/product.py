@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from lfdkit.adaptation.adapted import AdaptedPolicy
 from lfdkit.adaptation.gaussian import gaussian_product
 from lfdkit.errors import DataError
 from lfdkit.inputs import InputSchema
@@ -63,7 +64,7 @@ def common_schema(policies: list[Any]) -> InputSchema | None:
     return schema
 
 
-class ProductPolicy:
+class ProductPolicy(AdaptedPolicy):
     """The combined policy (6.94-6.96). ``predict(Xs, full_cov=False) -> Prediction``; ``Xs`` may
     be a mapping name -> values, encoded with ``input_schema`` (:func:`common_schema`)."""
 
@@ -71,10 +72,6 @@ class ProductPolicy:
         self.policies = policies
         self.joint = joint
         self.input_schema: InputSchema | None = common_schema(policies)
-
-    @property
-    def is_fitted(self) -> bool:
-        return True
 
     @property
     def input_dim(self) -> int:
@@ -104,11 +101,7 @@ class ProductPolicy:
             mean[:, j] = mu
             if cov is not None:
                 cov[j] = S
-        return Prediction(mean=mean, var=var, latent_var=var.copy(), noise_var=np.zeros_like(var),
-                          cov=cov, latent_cov=None if cov is None else cov.copy())
-
-    def __call__(self, Xs: Any) -> np.ndarray:
-        return self.predict(Xs).mean
+        return self._prediction(mean, var, cov)
 
     @saves_input_schema
     def save(self, directory: str | Path) -> Path:

@@ -29,6 +29,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from lfdkit.adaptation.adapted import AdaptedPolicy
 from lfdkit.adaptation.gaussian import condition
 from lfdkit.errors import DataError, LfdkitError
 from lfdkit.inputs import InputSchema
@@ -133,7 +134,7 @@ class ViaPoints:
         return sd[:, None] * sd[None, :] * self.correlation(self.inputs[rows], self.inputs[rows])
 
 
-class ViaPointPolicy:
+class ViaPointPolicy(AdaptedPolicy):
     """A policy adapted through via-points (returned by :meth:`ViaPoints.apply`).
 
     ``predict(Xs, full_cov=False)`` gives a :class:`~lfdkit.policies.gp.Prediction` whose
@@ -147,10 +148,6 @@ class ViaPointPolicy:
         self.base = base
         self.via = via
         self.input_schema: InputSchema | None = getattr(base, "input_schema", None)
-
-    @property
-    def is_fitted(self) -> bool:
-        return True
 
     @property
     def input_dim(self) -> int:
@@ -182,11 +179,7 @@ class ViaPointPolicy:
             var[:, j] = np.clip(np.diag(S_j)[q], 0.0, None)
             if cov is not None:
                 cov[j] = S_j[np.ix_(q, q)]
-        return Prediction(mean=mean, var=var, latent_var=var.copy(), noise_var=np.zeros_like(var),
-                          cov=cov, latent_cov=None if cov is None else cov.copy())
-
-    def __call__(self, Xs: Any) -> np.ndarray:
-        return self.predict(Xs).mean
+        return self._prediction(mean, var, cov)
 
     @saves_input_schema
     def save(self, directory: str | Path) -> Path:

@@ -55,10 +55,9 @@ def dry_design(variables: Sequence[Any]) -> np.ndarray:
 
 def _column_variables(variables: Sequence[Any]) -> list[Any]:
     """The task variable behind each design column (an ``se3`` variable fills 6)."""
-    out: list[Any] = []
-    for v in variables:
-        out += [v] * (6 if v.type == "se3" else 1)
-    return out
+    from lfdkit.inputs import InputSchema
+
+    return InputSchema.from_specs(variables).column_variables()
 
 
 def _kernel_fields(spec: ComponentSpec) -> list[tuple[tuple[Any, ...], ComponentSpec]]:
@@ -215,15 +214,15 @@ def derivative_problems(policy: ComponentSpec, variables: Sequence[Any], wrt: st
     it can differentiate through a ``check_derivative_dim(column)`` method (``gp_derivative``);
     others are checked at run time.
     """
-    column, dim = 0, None
-    for v in variables:
-        if v.name == wrt:
-            dim = column
-        column += 6 if v.type == "se3" else 1
-    if dim is None:
+    from lfdkit.inputs import InputSchema
+
+    schema = InputSchema.from_specs(variables)
+    slices = schema.slices()
+    if wrt not in slices:
         return []  # reported by the task's own check of derivatives.wrt
+    dim = slices[wrt].start
     given = getattr(policy, "derivative_dim", None)
-    if given is not None and given != dim and given < column:  # beyond the columns: kernel_problems
+    if given is not None and given != dim and given < schema.width:  # beyond the columns: kernel_problems
         return [(at + ("derivative_dim",), f"column {given} is not the column of derivatives.wrt {wrt!r} "
                                            f"(column {dim}), which the derivative observations refer to; "
                                            f"leave derivative_dim out (it follows derivatives.wrt) or give {dim}")]
