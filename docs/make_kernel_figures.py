@@ -126,7 +126,7 @@ def se3_grid_figure() -> None:
     fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.8))
     for ax, (spec, t) in zip(axes, [
         ({"type": "se", "lengthscale": 1.0}, "SE on (angle, x) as Euclidean"),
-        ({"type": "se3", "lengthscale": 0.28, "rho": [0.5, 0.5]}, "se3 (6.33), geodesic angle"),
+        ({"type": "se3", "lengthscale": 0.28, "rho": [0.5, 0.5]}, "se3 (SE, chordal metric: the default)"),
     ]):
         if spec["type"] == "se":
             k = lfdkit.build("kernel", spec)
@@ -145,16 +145,32 @@ def se3_grid_figure() -> None:
     plt.close(fig)
 
 
-def se3_pd_figure() -> None:
-    """Smallest eigenvalue ratio of the SO(3) spectrum against the lengthscale."""
-    from lfdkit.gp.kernels.se3 import PD_LENGTHSCALE_LIMIT, so3_spectrum
+def se3_figures() -> None:
+    """The se3 kernel figures of docs/kernels.md (``python -c "import make_kernel_figures as m; m.se3_figures()"``
+    from docs/ redraws only these)."""
+    OUT.mkdir(parents=True, exist_ok=True)
+    se3_kernel("se3", {"type": "se3", "lengthscale": 1.0, "rho": [1.0, 0.0]},
+               "se3 (SE, chordal metric, the default): rotations about z, lengthscale 1")
+    se3_kernel("se3_matern", {"type": "se3", "form": "matern", "nu": 0.5, "lengthscale": 0.7, "rho": [1.0, 0.0]},
+               "se3 (Matérn 1/2, chordal): lengthscale 0.7")
+    se3_kernel("se3_quaternion", {"type": "se3", "lengthscale": 0.8, "rho": [1.0, 0.0], "metric": "quaternion",
+                                  "allow_indefinite": True},
+               "se3 (SE, quaternion metric (6.30), allow_indefinite): jump at angle pi")
+    se3_kernel("se3_dot", {"type": "se3_dot", "rho": [1.0, 0.0]}, "se3_dot (6.29): rotations about z")
+    se3_grid_figure()
+    se3_pd_figure()
 
-    ells = np.linspace(0.2, 2.0, 37)
+
+def se3_pd_figure() -> None:
+    """Lower bound of the whole SO(3) / S^3 spectrum (quadrature + tail bound) against the lengthscale."""
+    from lfdkit.gp.kernels.se3 import PD_LENGTHSCALE_LIMIT, spectrum_bounds
+
+    ells = np.linspace(0.2, 2.0, 19)
     fig, ax = plt.subplots(figsize=(5.5, 2.8))
     for metric, style in (("so3", "-"), ("quaternion", "--")):
         for prof, c in (("se", "C0"), (0.5, "C1"), (1.5, "C2"), (2.5, "C3")):
             form, nu = ("se", 2.5) if prof == "se" else ("matern", prof)
-            m = [-so3_spectrum(form, e, nu, metric, n_grid=20001).min() for e in ells]
+            m = [-spectrum_bounds(form, e, nu, metric).lower for e in ells]
             ax.semilogy(ells, np.clip(m, 1e-18, None), style, color=c,
                         label=f"{'SE' if prof == 'se' else f'Matérn {prof}'} {metric}")
             lim = PD_LENGTHSCALE_LIMIT[(metric, prof)]
@@ -166,7 +182,7 @@ def se3_pd_figure() -> None:
     ax.set_ylim(1e-18, 1e-1)
     ax.tick_params(labelsize=7)
     ax.legend(fontsize=6, ncol=2)
-    ax.set_title("negative part of the spectrum: not PD above the thin lines", fontsize=9)
+    ax.set_title("bound on the negative part of the spectrum (chordal: none, PD)", fontsize=9)
     fig.tight_layout()
     fig.savefig(OUT / "se3_pd.png", dpi=DPI)
     plt.close(fig)
@@ -268,15 +284,7 @@ def kernel_figures() -> None:
                                                             {"type": "periodic", "period": 1.5}]},
                 "product: se(2) x periodic(1.5)")
     real_kernel("cosine", {"type": "cosine", "beta": 1.5}, "cosine (6.68): beta 1.5")
-    se3_kernel("se3", {"type": "se3", "lengthscale": 0.4, "rho": [1.0, 0.0]},
-               "se3 (SE, so3 metric): rotations about z, lengthscale 0.4")
-    se3_kernel("se3_matern", {"type": "se3", "form": "matern", "nu": 0.5, "lengthscale": 0.7, "rho": [1.0, 0.0]},
-               "se3 (Matérn 1/2, so3): lengthscale 0.7")
-    se3_kernel("se3_quaternion", {"type": "se3", "lengthscale": 0.8, "rho": [1.0, 0.0], "metric": "quaternion"},
-               "se3 (SE, quaternion metric (6.30)): jump at angle pi")
-    se3_kernel("se3_dot", {"type": "se3_dot", "rho": [1.0, 0.0]}, "se3_dot (6.29): rotations about z")
-    se3_grid_figure()
-    se3_pd_figure()
+    se3_figures()
     integer_kernel("integer", {"type": "integer", "warp": {"type": "normal", "mean": 5, "std": 2},
                                "kernel": {"type": "se", "lengthscale": 0.2}},
                    "integer: se(0.2) on the normal CDF warp N(5, 2^2)")

@@ -27,7 +27,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from lfdkit import hookimpl
 from lfdkit.builtins.kernels import KernelSpec
@@ -53,9 +53,16 @@ def _check_rho(rho: tuple[float, float]) -> tuple[float, float]:
 # --------------------------------------------------------------------------- SE(3)
 class SE3Spec(_StructuredSpec):
     """Stationary kernel over poses (axis-angle, translation: 6 columns; 3 for rotations only) on the
-    distance sqrt(rho1 d_geo^2 + rho2 |v - v'|^2) (6.31); form se is (6.33). Positive definite only
-    for lengthscale <= limit * sqrt(rho1) (limit in radians: so3 SE 0.4, Matérn 1/2 0.7, 3/2 0.45,
-    5/2 0.4; quaternion SE 0.8, Matérn 1/2 any, 3/2 1.2, 5/2 0.9), the default upper bound."""
+    distance sqrt(rho1 d_rot^2 + rho2 |v - v'|^2) (6.31); form se is (6.33). The default metric chordal
+    (d_rot = 2 sin(d_geo / 2)) is positive definite for every lengthscale; so3 (the geodesic angle) and
+    quaternion ((6.30); except Matérn 1/2) are not at any lengthscale and need allow_indefinite: true,
+    which bounds the lengthscale by limit * sqrt(rho1) (limit in radians: so3 SE 0.45, Matérn 1/2 0.4,
+    3/2 0.3, 5/2 0.3; quaternion SE 0.95, 3/2 1.1, 5/2 0.85; see docs/kernels.md)."""
+
+    #: (metric, profile) pairs positive definite for every lengthscale; the same set as
+    #: lfdkit.gp.kernels.se3.POSITIVE_DEFINITE (kept here so that validation does not import torch).
+    positive_definite: ClassVar[frozenset[tuple[str, str | float]]] = frozenset(
+        {("chordal", "se"), ("chordal", 0.5), ("chordal", 1.5), ("chordal", 2.5), ("quaternion", 0.5)})
 
     hyperparameters: ClassVar[tuple[str, ...]] = ("lengthscale", "variance")
     type: Literal["se3"] = "se3"
@@ -63,11 +70,16 @@ class SE3Spec(_StructuredSpec):
     nu: Literal[0.5, 1.5, 2.5] = Field(2.5, description="Matérn smoothness (form matern)")
     lengthscale: PositiveFloat | None = Field(
         None, description="lengthscale of the pose distance (radians for rotations); default 0.2, "
-                          "clipped into its bounds (at most limit * sqrt(rho1))")
+                          "clipped into its bounds (with allow_indefinite: at most limit * sqrt(rho1))")
     variance: PositiveFloat = Field(1.0, description="signal variance")
     rho: Rho = Field((0.5, 0.5), description="(rotation, translation) weights of (6.31), >= 0, sum 1; not optimised")
-    metric: Literal["so3", "quaternion"] = Field(
-        "so3", description="rotation distance: so3 geodesic (angle of R^T R') or quaternion ((6.30) as printed)"
+    # before metric: the metric's check reads it
+    allow_indefinite: bool = Field(
+        False, description="accept a metric and form that are not positive definite (so3; quaternion except "
+                           "Matérn 1/2)")
+    metric: Literal["chordal", "so3", "quaternion"] = Field(
+        "chordal", description="rotation distance: chordal 2 sin(d_geo/2) (positive definite), so3 geodesic angle "
+                               "of R^T R' or quaternion ((6.30) as printed); see docs/kernels.md"
     )
 
     @model_validator(mode="after")
@@ -75,11 +87,29 @@ class SE3Spec(_StructuredSpec):
         _check_rho(self.rho)
         return self
 
+    @field_validator("metric")
+    @classmethod
+    def _positive_definite(cls, metric: str, info: ValidationInfo) -> str:
+        """A metric given with a form that is not positive definite needs ``allow_indefinite``
+        (the default metric is positive definite, so the error points at the ``metric`` line)."""
+        data = info.data
+        if not {"form", "nu", "rho", "allow_indefinite"} <= set(data):
+            return metric  # an earlier field failed and is reported on its own
+        form, nu = data["form"], float(data["nu"])
+        key = (metric, "se" if form == "se" else nu)
+        if key not in cls.positive_definite and data["rho"][0] > 0 and not data["allow_indefinite"]:
+            name = "SE" if form == "se" else f"Matérn {nu:g}"
+            raise ValueError(f"metric {metric} with form {form} ({name}) is not positive definite at any "
+                             f"lengthscale; use metric: chordal (the default, positive definite for every "
+                             f"lengthscale) or set allow_indefinite: true (see docs/kernels.md)")
+        return metric
+
     def build(self) -> Any:
         from lfdkit.gp.kernels.se3 import SE3Stationary
 
         return SE3Stationary(form=self.form, nu=self.nu, lengthscale=self.lengthscale, variance=self.variance,
-                             rho=self.rho, metric=self.metric, **self._common())
+                             rho=self.rho, metric=self.metric, allow_indefinite=self.allow_indefinite,
+                             **self._common())
 
 
 class SE3DotSpec(_StructuredSpec):

@@ -11,8 +11,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lfdkit.lie.so3 import (axis_angle_to_quat, canonical_axis_angle, exp_map, geodesic_distance,
-                            log_map, quat_to_axis_angle, quaternion_arc_distance)
+from lfdkit.lie.so3 import (axis_angle_to_quat, canonical_axis_angle, chordal_distance, exp_map,
+                            geodesic_distance, log_map, quat_to_axis_angle, quaternion_arc_distance)
+
+#: Rotation distances of :func:`pose_distance`; the first is the default.
+METRICS = ("so3", "chordal", "quaternion")
 
 
 def _as6(s: np.ndarray) -> np.ndarray:
@@ -66,16 +69,21 @@ def canonical_pose(s: np.ndarray) -> np.ndarray:
 
 
 def pose_distance(s1: np.ndarray, s2: np.ndarray, rho: Sequence[float] = (0.5, 0.5),
-                  metric: str = "so3") -> np.ndarray:
-    """Thesis (6.31): ``sqrt(rho1 d_geo(r1, r2)^2 + rho2 |v1 - v2|^2)`` (broadcasting).
+                  metric: str = METRICS[0]) -> np.ndarray:
+    """Thesis (6.31): ``sqrt(rho1 d_rot(r1, r2)^2 + rho2 |v1 - v2|^2)`` (broadcasting), ``d_rot`` the
+    rotation distance of ``metric``.
 
     Args:
         rho: (rotation, translation) weights, >= 0, summing to 1.
-        metric: ``"so3"`` (the geodesic of SO(3), default) or ``"quaternion"`` ((6.30) as printed).
+        metric: ``"so3"`` (the geodesic of SO(3), default), ``"chordal"`` (``2 sin(d_geo / 2)``, what
+            the ``se3`` kernel uses by default) or ``"quaternion"`` ((6.30) as printed).
     """
     s1, s2 = _as6(s1), _as6(s2)
     r1, r2 = check_rho(rho)
-    dist = {"so3": geodesic_distance, "quaternion": quaternion_arc_distance}[metric]
+    dists = {"so3": geodesic_distance, "chordal": chordal_distance, "quaternion": quaternion_arc_distance}
+    if metric not in dists:
+        raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
+    dist = dists[metric]
     dg = dist(s1[..., :3], s2[..., :3])
     dv2 = np.sum((s1[..., 3:] - s2[..., 3:]) ** 2, -1)
     return np.sqrt(r1 * dg**2 + r2 * dv2)

@@ -17,11 +17,18 @@ or ``u_z = 0, u_y > 0``, or ``u_z = u_y = 0, u_x > 0``. On that set axis-angle i
 Distances:
 
 - :func:`geodesic_distance` is the Riemannian distance of SO(3), the angle of ``R1^T R2``,
-  in ``[0, pi]`` (``2 arccos |<q1, q2>|``); it is what the SE(3) kernels use by default;
+  in ``[0, pi]`` (``2 arccos |<q1, q2>|``); it is the default distance here and in
+  :func:`lfdkit.lie.se3.pose_distance`;
+- :func:`chordal_distance` is ``2 sin(d_geo / 2) = |R1 - R2|_F / sqrt(2)`` in ``[0, 2]``, the
+  chord of the geodesic angle (equal to it up to ``d_geo^3 / 24``); a Euclidean distance of an
+  embedding, so SE and Matérn kernels of it are positive definite (the SE(3) kernels' default);
 - :func:`quaternion_arc_distance` is (6.30) as printed, ``2 arccos <q1, q2>`` with the
   quaternions of the canonical axis-angle vectors (``w >= 0``), in ``[0, 2 pi]``. It equals
-  :func:`geodesic_distance` unless the rotations are far apart (their relative angle would be
-  above pi), and it jumps where one rotation crosses ``theta = pi``; see ``docs/kernels.md``.
+  :func:`geodesic_distance` only while the two quaternions with ``w >= 0`` are less than 90
+  degrees apart on S^3; for about 35 % of Haar-random pairs they are not, and it gives
+  ``2 pi - d_geo``. It jumps where one rotation crosses ``theta = pi`` (rotations by pi - e
+  about z and -z: geodesic 2e, (6.30) 2 pi - 2e). Use it only to reproduce the thesis; see
+  ``docs/kernels.md``.
 """
 
 from __future__ import annotations
@@ -187,6 +194,16 @@ def geodesic_distance(r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
     return _relative_angle(axis_angle_to_quat(r1), axis_angle_to_quat(r2), absolute=True)
 
 
+def chordal_distance(r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """Chordal distance ``2 sin(d_geo / 2) = |R1 - R2|_F / sqrt(2)`` between axis-angle rotations
+    (broadcasting), in [0, 2]: twice the norm of the vector part of ``q1* q2``."""
+    q1, q2 = axis_angle_to_quat(r1), axis_angle_to_quat(r2)
+    v1, w1 = q1[..., :3], q1[..., 3]
+    v2, w2 = q2[..., :3], q2[..., 3]
+    vec = w1[..., None] * v2 - w2[..., None] * v1 - np.cross(v1, v2)
+    return 2.0 * np.linalg.norm(vec, axis=-1)
+
+
 def quaternion_arc_distance(r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
     """Thesis (6.30) as printed: ``2 arccos(cos(t1/2) cos(t2/2) + sin(t1/2) sin(t2/2) u1.u2)``
     on the canonical axis-angle vectors, in [0, 2 pi] (see the module docstring)."""
@@ -209,7 +226,7 @@ def random_rotations(n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 __all__ = [
-    "axis_angle_to_quat", "canonical_axis_angle", "exp_map", "geodesic_distance", "hat", "log_map",
+    "axis_angle_to_quat", "canonical_axis_angle", "chordal_distance", "exp_map", "geodesic_distance", "hat", "log_map",
     "matrix_to_quat", "pairwise_geodesic_distance", "quat_to_axis_angle", "quat_to_matrix",
     "quaternion_arc_distance", "random_rotations", "vee",
 ]

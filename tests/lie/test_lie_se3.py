@@ -48,3 +48,18 @@ def test_pose_dot_6_29():
     a = np.concatenate([t1 * u1, [0, 0, 0]])
     b = np.concatenate([t2 * u2, [0, 0, 0]])
     assert se3.pose_dot(a, b) == pytest.approx(t1 * t2 * 0.6)  # |t1||t2| cos angle(u1, u2)
+
+
+def test_pose_distance_default_metric_is_the_geodesic():
+    rng = np.random.default_rng(3)
+    R1, R2 = Rotation.random(30, random_state=rng), Rotation.random(30, random_state=rng)
+    s1 = np.concatenate([R1.as_rotvec(), rng.standard_normal((30, 3))], 1)
+    s2 = np.concatenate([R2.as_rotvec(), rng.standard_normal((30, 3))], 1)
+    geo = (R1.inv() * R2).magnitude()
+    dv2 = ((s1[:, 3:] - s2[:, 3:]) ** 2).sum(-1)
+    np.testing.assert_allclose(se3.pose_distance(s1, s2, (0.3, 0.7)), np.sqrt(0.3 * geo**2 + 0.7 * dv2), atol=1e-9)
+    chord = np.linalg.norm(R1.as_matrix() - R2.as_matrix(), axis=(-1, -2)) / np.sqrt(2)
+    np.testing.assert_allclose(se3.pose_distance(s1, s2, (0.3, 0.7), metric="chordal"),
+                               np.sqrt(0.3 * chord**2 + 0.7 * dv2), atol=1e-9)
+    with pytest.raises(ValueError, match="metric must be one of"):
+        se3.pose_distance(s1, s2, metric="euclidean")

@@ -117,3 +117,29 @@ def test_random_rotations_are_uniform():
     th = np.linalg.norm(so3.random_rotations(20000, rng), axis=-1)
     # Haar measure: density of the angle is (1 - cos t) / pi, mean = pi/2 + 2/pi
     assert th.mean() == pytest.approx(np.pi / 2 + 2 / np.pi, abs=0.02)
+
+
+def test_chordal_distance_is_the_frobenius_chord(rots):
+    rng = np.random.default_rng(5)
+    other = Rotation.random(len(rots), random_state=rng)
+    ref = np.linalg.norm(rots.as_matrix() - other.as_matrix(), axis=(-1, -2)) / np.sqrt(2)
+    d = so3.chordal_distance(rots.as_rotvec(), other.as_rotvec())
+    np.testing.assert_allclose(d, ref, atol=1e-12)
+    np.testing.assert_allclose(d, 2 * np.sin(so3.geodesic_distance(rots.as_rotvec(), other.as_rotvec()) / 2),
+                               atol=1e-12)
+    assert np.all(d <= 2 + 1e-12)
+
+
+def test_quaternion_metric_differs_from_the_geodesic_on_a_third_of_haar_pairs():
+    """(6.30) gives 2 pi - d_geo whenever the w >= 0 quaternions are more than 90 degrees apart:
+    about 35 % of Haar-random pairs (not 25 %); pi - e about +-z: 0.002 against 6.28."""
+    rng = np.random.default_rng(6)
+    r1, r2 = so3.random_rotations(100000, rng), so3.random_rotations(100000, rng)
+    geo, arc = so3.geodesic_distance(r1, r2), so3.quaternion_arc_distance(r1, r2)
+    differ = np.abs(geo - arc) > 1e-9
+    assert 0.34 < differ.mean() < 0.36
+    np.testing.assert_allclose(arc[differ], 2 * np.pi - geo[differ], atol=1e-7)
+    a, b = np.array([0, 0, np.pi - 1e-3]), np.array([0, 0, -(np.pi - 1e-3)])
+    assert so3.geodesic_distance(a, b) == pytest.approx(0.002, abs=1e-12)
+    assert so3.chordal_distance(a, b) == pytest.approx(2 * np.sin(0.001), abs=1e-12)
+    assert so3.quaternion_arc_distance(a, b) == pytest.approx(2 * np.pi - 0.002, abs=1e-9)

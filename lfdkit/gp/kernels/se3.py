@@ -2,45 +2,57 @@
 
 Inputs are poses ``s = (theta u, v)``, 6 columns: an axis-angle rotation (radians) and a
 translation; with 3 columns a kernel sees rotations only (SO(3); the distance is then
-``sqrt(rho1) d_geo``, so use ``rho: [1, 0]``). See :mod:`lfdkit.lie`.
+``sqrt(rho1) d_rot``, so use ``rho: [1, 0]``). See :mod:`lfdkit.lie`.
 
 - :class:`SE3Stationary` (``type: se3``): ``k = variance * g(d_s / lengthscale)`` with the pose
-  distance (6.31) ``d_s = sqrt(rho1 d_geo^2 + rho2 |v - v'|^2)`` and ``g`` the SE or a Matérn
-  profile; with ``form: se`` this is exactly (6.33) (noise left to the policy).
+  distance (6.31) ``d_s = sqrt(rho1 d_rot^2 + rho2 |v - v'|^2)`` and ``g`` the SE or a Matérn
+  profile; ``d_rot`` is the rotation ``metric`` below (default the chordal ``2 sin(d_geo / 2)``).
+  With ``form: se`` this is (6.33) (noise left to the policy), exactly so for ``metric: so3``.
 - :class:`SE3Dot` (``type: se3_dot``): the dot product (6.29) on the canonical axis-angle
   vectors, ``k = bias + variance * (rho1 <r, r'> + rho2 <v, v'>)``.
 
-Positive definiteness (read this before choosing a lengthscale)
----------------------------------------------------------------
-A stationary profile of a *geodesic* distance on a curved space is not positive definite for
-every lengthscale. On SO(3) a function of the relative angle, ``f(theta)``, is positive
-definite iff every coefficient ``lambda_l = (1/(2l+1)) int f(theta) chi_l(theta) dmu(theta)``
-of its character expansion is >= 0 (``chi_l`` the characters of SO(3), ``dmu`` the Haar
-measure); :func:`so3_spectrum` computes them. They give the largest rotation lengthscale for
-which the kernel is positive definite to within 1e-12 (relative), :data:`PD_LENGTHSCALE_LIMIT`
-(radians):
+Positive definiteness and the rotation metric (read this before choosing ``metric``)
+-------------------------------------------------------------------------------------
+A stationary profile of a rotation distance is a class function ``f(theta)`` of the relative
+angle; it is positive definite iff every coefficient of its character expansion on SO(3) is
+>= 0 (:mod:`lfdkit.gp.kernels.so3_spectrum`). Integrating by parts, those coefficients behave
+like ``4 f'(pi) (-1)^l / (2l+1)^2`` for large ``l``, so any profile with ``f'(pi) != 0`` has
+negative ones:
 
-============  ======  =========  =========  =========
-metric        SE      Matérn 1/2 Matérn 3/2 Matérn 5/2
-============  ======  =========  =========  =========
-``so3``       0.40    0.70       0.45       0.40
-``quaternion``0.80    any        1.2        0.90
-============  ======  =========  =========  =========
+- ``metric: chordal`` (default): ``d = 2 sin(d_geo / 2) = |R - R'|_F / sqrt(2)``, the chord of the
+  geodesic angle (equal to it up to ``d_geo^3 / 24``). ``g(d)`` is the SE or Matérn kernel of a
+  Euclidean distance between the embedded points ``(sqrt(rho1 / 2) R, sqrt(rho2) v)`` of
+  ``R^9 x R^3``, so by Schoenberg's theorem it is **positive definite for every lengthscale**
+  (SE and Matérn are positive definite on every ``R^n``; the restriction to a subset stays so).
+- ``metric: so3``: the geodesic angle itself, in [0, pi]. ``f'(pi) = g'(pi / ell) / ell != 0``:
+  **not positive definite at any lengthscale**, for SE and every Matérn.
+- ``metric: quaternion``: (6.30) as printed, ``2 arccos <q, q'>`` on the quaternions (``w >= 0``)
+  of the canonical axis-angle vectors: twice the great-circle distance on S^3, in [0, 2 pi],
+  discontinuous where a rotation crosses the angle pi (rotations by pi - e about u and about -u
+  are 2e apart on SO(3), 2 pi - 2e by (6.30)). On SO(3) it is the S^3 kernel restricted to the
+  hemisphere w >= 0. Matérn 1/2 is positive definite on S^3 for every lengthscale, so also on
+  SO(3); SE and Matérn 3/2, 5/2 are not on S^3 at any lengthscale, and the hemisphere keeps the
+  nearly antipodal pairs that make them fail (Gram matrices of rotations near pi about u and -u
+  have negative eigenvalues, tests/gp/test_se3.py). Their limits below are those of S^3.
 
-Above the limit negative eigenvalues appear and grow quickly (SE on ``so3``: -3e-4 of the
-largest at lengthscale 1, -4e-3 at 1.5). The rotation part of (6.31) is scaled by ``rho1``,
-so the limit applies to the *effective rotation lengthscale* ``lengthscale / sqrt(rho1)``.
-Therefore the default upper bound of ``lengthscale`` is ``limit * sqrt(rho1)``: the optimiser
-stays where the kernel is valid. Setting ``bounds`` above it is allowed but warns
-(:class:`NotPositiveDefiniteWarning`) when the kernel is evaluated there, and
-:attr:`SE3Stationary.pd_hint` holds the advice a failing Cholesky should print.
+A kernel that is not positive definite is refused (``ValueError``) unless ``allow_indefinite=True``.
+Such a kernel is then kept where its most negative spectral coefficient, bounded over *all*
+coefficients (:func:`~lfdkit.gp.kernels.so3_spectrum.spectrum_bounds`), is above -1e-12 of the
+first: rotation lengthscales up to :data:`PD_LENGTHSCALE_LIMIT` (radians). The rotation part of
+(6.31) is scaled by ``rho1``, so the limit applies to ``lengthscale / sqrt(rho1)`` and the
+default upper bound of ``lengthscale`` is ``limit * sqrt(rho1)``; above it the kernel warns
+(:class:`NotPositiveDefiniteWarning`) and :attr:`SE3Stationary.pd_hint` holds the advice a
+failing Cholesky prints.
 
-``metric: so3`` (default) is the true geodesic distance of SO(3), the angle of ``R^T R'`` in
-[0, pi]. ``metric: quaternion`` is (6.30) as printed in the thesis: ``2 arccos <q, q'>`` on the
-quaternions of the canonical axis-angle vectors, which is twice the great-circle distance on
-the unit-quaternion sphere S^3 (in [0, 2 pi]). It is positive definite for longer lengthscales
-(the limits of S^3), but it is discontinuous where a rotation crosses angle pi: two rotations
-by pi - e about u and about -u are 2e apart on SO(3) and 2 pi - 2e apart by (6.30).
+============  =====  ==========  ==========  ==========
+metric        SE     Matérn 1/2  Matérn 3/2  Matérn 5/2
+============  =====  ==========  ==========  ==========
+chordal       PD     PD          PD          PD
+so3           0.45   0.40        0.30        0.30
+quaternion    0.95   PD          1.1         0.85
+============  =====  ==========  ==========  ==========
+
+(PD: positive definite for every lengthscale; a number: indefinite, limit of the -1e-12 range.)
 """
 
 from __future__ import annotations
@@ -53,17 +65,40 @@ import numpy as np
 import torch
 
 from lfdkit.gp.kernels.base import pd_hints, Kernel
+from lfdkit.gp.kernels.so3_spectrum import METRICS, profile, so3_spectrum, spectrum_bounds
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
 
 FORMS = ("se", "matern")
-METRICS = ("so3", "quaternion")
-#: Largest rotation lengthscale (radians) with a non-negative SO(3) / S^3 spectrum (to 1e-12):
-#: (metric, profile) -> limit, profile "se" or the Matérn nu. ``inf``: positive definite for all.
+#: The rotation metric a kernel gets by default: positive definite for every profile and lengthscale.
+DEFAULT_METRIC = "chordal"
+#: (metric, profile) pairs that are positive definite for every lengthscale (profile "se" or the
+#: Matérn nu): the chordal metric by Schoenberg's theorem, Matérn 1/2 on S^3 for (6.30).
+POSITIVE_DEFINITE: frozenset[tuple[str, str | float]] = frozenset(
+    {("chordal", "se"), ("chordal", 0.5), ("chordal", 1.5), ("chordal", 2.5), ("quaternion", 0.5)})
+#: Largest rotation lengthscale (radians, on a 0.05 grid) up to which the spectrum, bounded over all
+#: its coefficients by :func:`spectrum_bounds`, stays above -1e-12 of the first: (metric, profile) ->
+#: limit. ``inf`` for the positive definite pairs. tests/gp/test_so3_spectrum.py recomputes it.
 PD_LENGTHSCALE_LIMIT: dict[tuple[str, str | float], float] = {
-    ("so3", "se"): 0.40, ("so3", 0.5): 0.70, ("so3", 1.5): 0.45, ("so3", 2.5): 0.40,
-    ("quaternion", "se"): 0.80, ("quaternion", 0.5): math.inf, ("quaternion", 1.5): 1.2,
-    ("quaternion", 2.5): 0.90,
+    **{key: math.inf for key in POSITIVE_DEFINITE},
+    ("so3", "se"): 0.45, ("so3", 0.5): 0.40, ("so3", 1.5): 0.30, ("so3", 2.5): 0.30,
+    ("quaternion", "se"): 0.95, ("quaternion", 1.5): 1.1, ("quaternion", 2.5): 0.85,
 }
+
+
+def profile_key(form: str, nu: float) -> str | float:
+    """The profile key of the tables: ``"se"`` or the Matérn ``nu``."""
+    return "se" if form == "se" else float(nu)
+
+
+def indefinite_reason(metric: str, form: str, nu: float) -> str | None:
+    """Why ``g(d / ell)`` with this metric is not positive definite at any lengthscale, or None."""
+    if (metric, profile_key(form, nu)) in POSITIVE_DEFINITE:
+        return None
+    name = "SE" if form == "se" else f"Matérn {float(nu):g}"
+    where = "SO(3) geodesic angle" if metric == "so3" else "quaternion metric (6.30)"
+    return (f"se3 {name} on the {where} is not positive definite at any lengthscale (its spectrum has "
+            f"negative coefficients, see docs/kernels.md); use metric: chordal (the default, positive definite "
+            f"for every lengthscale) or set allow_indefinite: true")
 
 
 #: Starting lengthscale of :class:`SE3Stationary` (radians), clipped into its bounds.
@@ -71,43 +106,8 @@ DEFAULT_LENGTHSCALE = 0.2
 
 
 class NotPositiveDefiniteWarning(UserWarning):
-    """An SE(3) kernel is evaluated at a lengthscale where it is not positive definite."""
-
-
-def profile(form: str, nu: float, r: Any) -> Any:
-    """``g(r)`` of the SE (``exp(-r^2/2)``) or Matérn-``nu`` profile; numpy or torch ``r``."""
-    lib = torch if isinstance(r, torch.Tensor) else np
-    if form == "se":
-        return lib.exp(-0.5 * r * r)
-    if nu == 0.5:
-        return lib.exp(-r)
-    if nu == 1.5:
-        s = math.sqrt(3.0) * r
-        return (1.0 + s) * lib.exp(-s)
-    s = math.sqrt(5.0) * r
-    return (1.0 + s + s * s / 3.0) * lib.exp(-s)
-
-
-def so3_spectrum(form: str = "se", lengthscale: float = 1.0, nu: float = 2.5, metric: str = "so3",
-                 n_coefficients: int = 80, n_grid: int = 100001) -> np.ndarray:
-    """Spectrum of the rotation kernel ``g(d / lengthscale)``: ``lambda_l / lambda_0``.
-
-    For ``metric="so3"``, ``l = 0..n_coefficients-1`` indexes the irreducible representations of
-    SO(3), ``lambda_l ∝ (1/(2l+1)) int_0^pi g(theta/ell) sin((2l+1) theta/2) sin(theta/2) dtheta``;
-    for ``"quaternion"`` it indexes the zonal harmonics of S^3 (Chebyshev U_n), with the
-    great-circle angle ``alpha = d/2``. The kernel is positive definite iff all are >= 0.
-    """
-    if metric == "so3":
-        x = np.linspace(0.0, np.pi, n_grid)
-        f = profile(form, nu, x / lengthscale) * np.sin(x / 2)
-        c = np.array([np.trapezoid(f * np.sin((2 * l + 1) * x / 2), x) / (2 * l + 1) for l in range(n_coefficients)])
-    elif metric == "quaternion":
-        a = np.linspace(0.0, np.pi, n_grid)
-        f = profile(form, nu, 2 * a / lengthscale) * np.sin(a)
-        c = np.array([np.trapezoid(f * np.sin((n + 1) * a), a) / (n + 1) for n in range(n_coefficients)])
-    else:
-        raise ValueError(f"metric must be one of {METRICS}, got {metric!r}")
-    return c / c[0]
+    """An indefinite SE(3) kernel (``allow_indefinite``) is evaluated at a lengthscale where its
+    negative spectral coefficients exceed 1e-12 of the first (above :data:`PD_LENGTHSCALE_LIMIT`)."""
 
 
 def _quat(r: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -124,8 +124,10 @@ def _canonical(r: torch.Tensor) -> torch.Tensor:
     return torch.as_tensor(canonical_axis_angle(r.detach().numpy()), dtype=r.dtype)
 
 
-def rotation_distance(A: torch.Tensor, B: torch.Tensor, metric: str = "so3") -> torch.Tensor:
-    """Pairwise rotation distance (n1, n2) between axis-angle rows A (n1, 3), B (n2, 3)."""
+def rotation_distance(A: torch.Tensor, B: torch.Tensor, metric: str = DEFAULT_METRIC) -> torch.Tensor:
+    """Pairwise rotation distance (n1, n2) between axis-angle rows A (n1, 3), B (n2, 3), radians:
+    ``chordal`` ``2 sin(theta/2)`` in [0, 2], ``so3`` the angle theta of ``A^T B`` in [0, pi],
+    ``quaternion`` (6.30) in [0, 2 pi] (see the module docstring)."""
     if metric == "quaternion":
         A, B = _canonical(A), _canonical(B)
     w1, v1 = _quat(A)
@@ -133,7 +135,9 @@ def rotation_distance(A: torch.Tensor, B: torch.Tensor, metric: str = "so3") -> 
     dot = w1[:, None] * w2[None, :] + v1 @ v2.T
     vec = (w1[:, None, None] * v2[None, :, :] - w2[None, :, None] * v1[:, None, :]
            - torch.linalg.cross(v1[:, None, :].expand(-1, B.shape[0], -1), v2[None, :, :].expand(A.shape[0], -1, -1)))
-    s = torch.linalg.norm(vec, dim=-1)
+    s = torch.linalg.norm(vec, dim=-1)  # sin(theta / 2) of the relative rotation
+    if metric == "chordal":
+        return 2.0 * s
     return 2.0 * torch.atan2(s, dot.abs() if metric == "so3" else dot)
 
 
@@ -180,23 +184,28 @@ class SE3Stationary(Kernel):
     Args:
         form: ``"se"`` or ``"matern"``.
         nu: Matérn smoothness 0.5, 1.5 or 2.5 (``form="matern"`` only).
-        lengthscale: positive, in radians for the rotation part (see the module docstring for the
-            range where the kernel is positive definite; its default upper bound keeps it there).
-            ``None`` (default): :data:`DEFAULT_LENGTHSCALE` clipped into the lengthscale bounds
-            (1 % inside them), e.g. ``0.4 sqrt(0.1) / 1.01 = 0.125`` for SE with
-            ``rho = (0.1, 0.9)``. A given value outside the bounds is a ``ValueError``.
+        lengthscale: positive, in radians for the rotation part. ``None`` (default):
+            :data:`DEFAULT_LENGTHSCALE` clipped into the lengthscale bounds (1 % inside them), e.g.
+            ``0.45 sqrt(0.1) / 1.01 = 0.141`` for SE, ``metric="so3"``, ``rho = (0.1, 0.9)``. A given
+            value outside the bounds is a ``ValueError``.
         variance: signal variance.
         rho: (rotation, translation) weights >= 0 summing to 1, not optimised (6.31).
-        metric: ``"so3"`` (geodesic of SO(3)) or ``"quaternion"`` ((6.30) as printed).
+        metric: ``"chordal"`` (default; ``2 sin(d_geo / 2)``, positive definite for every
+            lengthscale), ``"so3"`` (the geodesic angle) or ``"quaternion"`` ((6.30) as printed).
+        allow_indefinite: accept a metric and profile that are not positive definite (``so3``;
+            ``quaternion`` except Matérn 1/2); without it they are a ``ValueError``. The lengthscale
+            is then bounded by ``PD_LENGTHSCALE_LIMIT * sqrt(rho1)`` unless ``bounds`` say otherwise.
         active_dims: the 6 (or 3) pose columns.
     """
 
     type_name = "se3"
+    scale_parameters = ("variance",)
     input_type = "se3"
 
     def __init__(self, form: str = "se", nu: float = 2.5, lengthscale: float | Parameter | None = None,
                  variance: float | Parameter = 1.0, rho: Sequence[float] = (0.5, 0.5),
-                 metric: str = "so3", active_dims: Sequence[int] | None = None, **hp: Any):
+                 metric: str = DEFAULT_METRIC, allow_indefinite: bool = False,
+                 active_dims: Sequence[int] | None = None, **hp: Any):
         if form not in FORMS:
             raise ValueError(f"se3 form must be one of {FORMS}, got {form!r}")
         if float(nu) not in (0.5, 1.5, 2.5):
@@ -205,6 +214,10 @@ class SE3Stationary(Kernel):
             raise ValueError(f"se3 metric must be one of {METRICS}, got {metric!r}")
         self.form, self.nu, self.metric = form, float(nu), metric
         self.rho = _rho(rho)
+        self.allow_indefinite = bool(allow_indefinite)
+        reason = indefinite_reason(metric, form, nu)
+        if reason and self.rho[0] > 0 and not self.allow_indefinite:
+            raise ValueError(reason)
         bounds = dict(hp.pop("bounds", None) or {})
         derived = "lengthscale" not in bounds
         bounds.setdefault("lengthscale", (DEFAULT_BOUNDS[0], min(self.default_upper_bound(), DEFAULT_BOUNDS[1])))
@@ -218,19 +231,20 @@ class SE3Stationary(Kernel):
             if not derived:
                 raise
             raise ValueError(f"{exc} (the default upper bound {self.pd_limit} rad * sqrt(rho1) = "
-                             f"{self.default_upper_bound():.3g} keeps the kernel positive definite; "
-                             f"set bounds.lengthscale to go above it)") from None
+                             f"{self.default_upper_bound():.3g} keeps the indefinite kernel within -1e-12 of "
+                             f"positive definite; set bounds.lengthscale to go above it, or use metric: "
+                             f"chordal)") from None
         self._add_parameter("variance", variance)
         self._warned = False
 
     # ------------------------------------------------------------- validity
     @property
     def pd_limit(self) -> float:
-        """Largest rotation lengthscale (radians) for which this profile and metric are PD."""
-        return PD_LENGTHSCALE_LIMIT[(self.metric, "se" if self.form == "se" else self.nu)]
+        """Largest rotation lengthscale (radians) with the spectrum above -1e-12 (inf: always PD)."""
+        return PD_LENGTHSCALE_LIMIT[(self.metric, profile_key(self.form, self.nu))]
 
     def default_upper_bound(self) -> float:
-        """``pd_limit * sqrt(rho1)``: the largest lengthscale keeping the kernel PD."""
+        """``pd_limit * sqrt(rho1)``: the largest lengthscale keeping the kernel within -1e-12 of PD."""
         r1 = self.rho[0]
         return DEFAULT_BOUNDS[1] if r1 == 0 or math.isinf(self.pd_limit) else self.pd_limit * math.sqrt(r1)
 
@@ -242,23 +256,30 @@ class SE3Stationary(Kernel):
 
     @property
     def is_positive_definite(self) -> bool:
-        """Whether the current lengthscale is within the positive-definite range."""
-        return self.effective_rotation_lengthscale <= self.pd_limit * (1 + 1e-9)
+        """Whether the kernel is positive definite (for every lengthscale): a positive definite
+        metric and profile, or ``rho1 = 0`` (no rotation part)."""
+        return self.rho[0] == 0 or indefinite_reason(self.metric, self.form, self.nu) is None
+
+    @property
+    def within_pd_limit(self) -> bool:
+        """Positive definite, or indefinite with the current lengthscale inside :attr:`pd_limit`."""
+        return self.is_positive_definite or self.effective_rotation_lengthscale <= self.pd_limit * (1 + 1e-9)
 
     @property
     def pd_hint(self) -> str | None:
-        """Advice for a failing Cholesky, or None while the kernel is positive definite."""
-        if self.is_positive_definite:
+        """Advice for a failing Cholesky, or None while the kernel is within its limit."""
+        if self.within_pd_limit:
             return None
         name = "SE" if self.form == "se" else f"Matérn {self.nu}"
-        return (f"the se3 kernel ({name}, metric {self.metric}) is positive definite only for rotation "
-                f"lengthscales <= {self.pd_limit} rad, but lengthscale / sqrt(rho1) = "
-                f"{self.effective_rotation_lengthscale:.3g}: use lengthscale <= {self.default_upper_bound():.3g} "
-                f"(its default upper bound), a larger rho1, or metric: quaternion")
+        return (f"the se3 kernel ({name}, metric {self.metric}) is not positive definite, and its negative "
+                f"eigenvalues exceed 1e-12 above rotation lengthscales {self.pd_limit} rad, but lengthscale / "
+                f"sqrt(rho1) = {self.effective_rotation_lengthscale:.3g}: use metric: chordal (positive definite "
+                f"for every lengthscale), or lengthscale <= {self.default_upper_bound():.3g} (its default upper "
+                f"bound) or a larger rho1")
 
     # ---------------------------------------------------------------- maths
     def distance(self, X1: torch.Tensor, X2: torch.Tensor) -> torch.Tensor:
-        """Pose distance (6.31), (n1, n2); for 3 columns ``sqrt(rho1) d_geo``."""
+        """Pose distance (6.31) with ``d_rot`` of :attr:`metric`, (n1, n2); for 3 columns ``sqrt(rho1) d_rot``."""
         _check_columns(X1, "se3")
         dg = rotation_distance(X1[:, :3], X2[:, :3], self.metric)
         if X1.shape[1] == 3:
@@ -267,7 +288,7 @@ class SE3Stationary(Kernel):
         return torch.sqrt(torch.clamp(self.rho[0] * dg * dg + self.rho[1] * dv2, min=0.0))
 
     def forward(self, X1: torch.Tensor, X2: torch.Tensor) -> torch.Tensor:
-        if not self._warned and X1 is X2 and not self.is_positive_definite:
+        if not self._warned and X1 is X2 and not self.within_pd_limit:
             self._warned = True
             warnings.warn(self.pd_hint or "", NotPositiveDefiniteWarning, stacklevel=3)
         d = self.distance(X1, X2)
@@ -289,6 +310,8 @@ class SE3Stationary(Kernel):
             out["nu"] = self.nu
         out["rho"] = list(self.rho)
         out["metric"] = self.metric
+        if self.allow_indefinite:
+            out["allow_indefinite"] = True
         return out
 
 
@@ -300,6 +323,7 @@ class SE3Dot(Kernel):
     """
 
     type_name = "se3_dot"
+    scale_parameters = ("variance", "bias")
     input_type = "se3"
 
     def __init__(self, variance: float | Parameter = 1.0, bias: float | Parameter = 0.0,
@@ -342,5 +366,6 @@ class SE3Dot(Kernel):
         return spec
 
 
-__all__ = ["DEFAULT_LENGTHSCALE", "NotPositiveDefiniteWarning", "PD_LENGTHSCALE_LIMIT", "SE3Dot", "SE3Stationary",
-           "pd_hints", "profile", "rotation_distance", "so3_spectrum"]
+__all__ = ["DEFAULT_LENGTHSCALE", "DEFAULT_METRIC", "NotPositiveDefiniteWarning", "PD_LENGTHSCALE_LIMIT",
+           "POSITIVE_DEFINITE", "SE3Dot", "SE3Stationary", "indefinite_reason", "pd_hints", "profile", "profile_key",
+           "rotation_distance", "so3_spectrum", "spectrum_bounds"]
