@@ -6,9 +6,9 @@ GPyTorch: ``ScaleKernel(RBFKernel)`` + ``GaussianLikelihood`` on standardised y)
 starting hyperparameters (variance 1, noise 0.01, lengthscales per data set below, in input units):
 
 (a) ``eq6113``: thesis eq. (6.113), N = 1969 samples at n = 40 unique inputs on [0, 10]. The
-    extracted equation is garbled; our reading: mean 5 sin(4 pi x / 10 - pi / 4), noise variance
-    exp(-0.3 x) / (1 + exp(-0.5 x)) + 0.5 / (1 + exp((5 - x) / 2)). Test: 500 fresh draws.
-    Starting lengthscale 1.
+    extracted equation is garbled; lfdkit's one documented reading (:mod:`lfdkit.data.eq6113`,
+    shared with the tests): mean 5 sin(0.4 pi x - pi / 4) exp(-0.3 x) / (1 + exp(-0.5 x)), noise
+    variance 0.5 / (1 + exp((5 - x) / 2)). Test: 500 fresh draws. Starting lengthscale 1.
 (b) ``letters``: LASA GShape demos 0-4 scaled to sizes 2-6 (heights 16-48 mm, as
     ``lfdkit.data.letters``), each resampled to 100 samples; inputs (phase, size), output x (mm):
     N = 2500, n = 500. Test: demos 5 and 6 at the same sizes (1000 points). Starting
@@ -38,13 +38,22 @@ Measured (one run of the defaults, 2026-12-14, 1 thread on a shared 2-core Xeon;
 =========  =====  ====  ======================  ==========  =============  ==============  =====
 data       N      n     LML+grad rep / full     speed-up    fit lfdkit     fit sklearn     NLPD
 =========  =====  ====  ======================  ==========  =============  ==============  =====
-eq6113     1969   40    0.0009 / 0.616          705x        0.04           26.8            1.0567 both
+eq6113 *   1969   40    0.0012 / 2.13           1801x       0.13           114.5           1.4561 both
 letters    2500   500   0.0171 / 2.357          138x        0.90           142.6           2.5893 both
 lasa7000   7000   1000  0.132 / 27.5            208x        3.16           831.5 (263x)    2.4219 both
 =========  =====  ====  ======================  ==========  =============  ==============  =====
 
 Replicated vs full relative difference of LML and gradient <= 1.3e-13. GPyTorch (defaults,
-50 Adam steps): fit 20.3 / 57.9 / 191.3 s, NLPD 1.0600 / 2.6165 / 2.4220.
+50 Adam steps): fit 20.3 / 57.9 / 191.3 s, NLPD 1.0600 / 2.6165 / 2.4220 (eq6113: the old reading).
+
+* eq6113 re-measured 2026-12-18 with the one reading of :mod:`lfdkit.data.eq6113` (before:
+the mean without the factor 1 / (1 + exp(-0.5 x)), a different noise variance; 0.0009 / 0.616 s,
+fit 0.04 / 26.8 s, NLPD 1.0567), machine much more loaded than on 12-14 (a second run: LML+grad
+0.0014 / 3.27 s, fit 0.52 / 100.4 s); GPyTorch not re-run (not installed in this environment).
+From the common start (lengthscale 1, noise 0.01) lfdkit and scikit-learn both end in the same
+local optimum, lengthscale at its 1e-5 bound (LML -1395.3, NLPD 1.4561; same to 1e-15); with 3
+restarts lfdkit finds lengthscale 1.70 (LML -1325.0, NLPD 0.755); with the true per-sample noise
+variances NLPD 0.612.
 """
 
 from __future__ import annotations
@@ -60,6 +69,7 @@ from typing import Any, Callable
 import numpy as np
 import torch
 
+from lfdkit.data.eq6113 import eq6113_noise_var, eq6113_sample
 from lfdkit.gp.exact import log_marginal_likelihood
 from lfdkit.gp.kernels import SE
 from lfdkit.gp.replication import find_replicates
@@ -91,18 +101,11 @@ def data_eq6113(seed: int = 0) -> dict[str, Any]:
     xu = np.linspace(0.0, 10.0, 40)
     counts = rng.multinomial(1969 - 40, np.full(40, 1 / 40)) + 1
     x = np.repeat(xu, counts)
-
-    def mean(x):
-        return 5.0 * np.sin(4 * np.pi * x / 10 - np.pi / 4)
-
-    def var(x):
-        return np.exp(-0.3 * x) / (1 + np.exp(-0.5 * x)) + 0.5 / (1 + np.exp((5 - x) / 2))
-
-    y = mean(x) + np.sqrt(var(x)) * rng.standard_normal(x.size)
+    y = eq6113_sample(x, rng)
     xs = rng.uniform(0, 10, 500)
-    ys = mean(xs) + np.sqrt(var(xs)) * rng.standard_normal(xs.size)
-    return {"X": x[:, None], "y": y, "Xs": xs[:, None], "ys": ys, "noise_var": var(x), "noise_var_s": var(xs),
-            "ls0": 1.0}
+    ys = eq6113_sample(xs, rng)
+    return {"X": x[:, None], "y": y, "Xs": xs[:, None], "ys": ys, "noise_var": eq6113_noise_var(x),
+            "noise_var_s": eq6113_noise_var(xs), "ls0": 1.0}
 
 
 def _lasa_x(demos, n_samples=None):

@@ -318,10 +318,10 @@ def letters_figures(run: Path) -> None:
     from lfdkit.report.letters import plot_generalisation
 
     policy = lfdkit.load_policy(run / "policy")
-    plot_training_covariance(policy, OUT / "letters_covariance.png", dpi=DPI)
-    plot_letters(policy, OUT / "letters_policy.png", dpi=DPI)
-    task = lfdkit.load_task(Path(__file__).resolve().parents[1] / "tasks" / "letters.yaml")
     data = load_letters()
+    plot_training_covariance(policy, OUT / "letters_covariance.png", dpi=DPI)
+    plot_letters(policy, OUT / "letters_policy.png", dpi=DPI, units=data[0].units)
+    task = lfdkit.load_task(Path(__file__).resolve().parents[1] / "tasks" / "letters.yaml")
     if task.align is not None:  # as the task: the demonstrations aligned before learning
         from lfdkit.data.demonstration import Dataset
 

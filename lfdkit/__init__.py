@@ -11,9 +11,32 @@ Public API::
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+import os as _os
+import sys as _sys
 
-import pluggy
+
+def _early_interrupt(signum: int, frame: object) -> None:  # replaced by lfdkit.cli.main
+    _os.write(2, b"lfdkit: interrupted\n")
+    _os._exit(130)
+
+
+def _started_as_cli() -> bool:
+    """Whether this process is the ``lfdkit`` command (console script or ``python -m lfdkit``)."""
+    argv = list(getattr(_sys, "orig_argv", ()))
+    if "-m" in argv[:-1] and argv[argv.index("-m") + 1] == "lfdkit":
+        return True
+    return bool(_sys.argv) and _os.path.basename(_sys.argv[0]).split(".")[0] in ("lfdkit", "lfdkit-script")
+
+
+if _started_as_cli():  # an interrupt while the CLI imports: "interrupted", 130, no traceback (cli.py)
+    import signal as _signal
+
+    for _name in ("SIGINT", "SIGTERM"):
+        _signal.signal(getattr(_signal, _name), _early_interrupt)
+
+from typing import TYPE_CHECKING, Any  # noqa: E402
+
+import pluggy  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -43,13 +66,16 @@ def load_task(path: str | Path) -> TaskSpec:
 
 
 def run(task: TaskSpec | str | Path, out: str | Path | None = None, seed: int | None = None,
-        progress: bool = False) -> dict[str, Any]:
-    """Run a task (a :class:`TaskSpec` or a path) and return its report; writes into ``out``."""
+        progress: bool = False, allow_existing: bool = False) -> dict[str, Any]:
+    """Run a task (a :class:`TaskSpec` or a path) and return its report; writes into ``out``
+    (new, empty or an lfdkit run folder; ``allow_existing``: also a folder with other files, of
+    which lfdkit deletes and replaces none; see :mod:`lfdkit.runfolder`)."""
     from lfdkit.pipeline import run_task
 
     if not hasattr(task, "policy"):
         task = load_task(task)  # type: ignore[arg-type]
-    return run_task(task, out=out, seed=seed, progress=progress)  # type: ignore[arg-type]
+    return run_task(task, out=out, seed=seed, progress=progress,  # type: ignore[arg-type]
+                    allow_existing=allow_existing)
 
 
 def load_policy(path: str | Path) -> Any:

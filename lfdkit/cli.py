@@ -1,14 +1,21 @@
 """The ``lfdkit`` command line.
 
-    lfdkit run TASK [--out DIR] [--seed N]
-    lfdkit validate TASK...
+    lfdkit run TASK [--out DIR] [--seed N] [--allow-existing]
+    lfdkit validate TASK... [--data]
+    lfdkit init DIR
+    lfdkit plot POLICY_DIR --at NAME=VALUE[,VALUE...] ... [--out FILE.png]
     lfdkit plugins
     lfdkit schema
     lfdkit --version
 
 A user error (bad task file, bad data, unknown plugin) prints one clear
 message and exits with status 2 (1 for ``validate`` with invalid files);
-``--debug`` shows the traceback.
+``--debug`` shows the traceback. Any ``OSError`` (disk full, permissions, a name taken by the
+wrong kind of file) is one line naming the path. SIGINT and SIGTERM, at any moment, print
+``lfdkit: interrupted`` and exit with status 130: before the run folder is opened the process
+ends at once (nothing has been written); after, the run unwinds so that the folder is left with
+no half-written output, no ``report.json`` and the marker saying ``interrupted``
+(:mod:`lfdkit.runfolder`).
 """
 
 from __future__ import annotations
@@ -16,13 +23,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
-from lfdkit import __version__
+from lfdkit import __version__, _started_as_cli, runfolder
 from lfdkit.errors import LfdkitError, SpecError
 
 EXIT_USER_ERROR = 2
+EXIT_INTERRUPTED = 130
 
 
 def _non_negative_int(text: str) -> int:
@@ -51,9 +60,25 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<task name>)")
     r.add_argument("--seed", type=_non_negative_int, default=None, help="override the task's seed (>= 0)")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
+    r.add_argument("--allow-existing", action="store_true",
+                   help="write into an existing folder that is not an lfdkit run folder; lfdkit still deletes "
+                        "and replaces nothing it did not write there")
 
     v = sub.add_parser("validate", help="check task files; one line per problem")
     v.add_argument("tasks", type=Path, nargs="+", help="task files")
+    v.add_argument("--data", action="store_true",
+                   help="also load the demonstrations (nothing is fitted) and check the task against them")
+
+    i = sub.add_parser("init", help="start a project: a commented task file and two example recordings")
+    i.add_argument("folder", type=Path, help="a new (or empty) folder")
+
+    pl = sub.add_parser("plot", help="plot a saved policy over its phase at chosen task-variable values")
+    pl.add_argument("policy", type=Path, help="a saved policy folder (e.g. runs/<task>/policy)")
+    pl.add_argument("--at", action="append", default=[], metavar="NAME=VALUE[,VALUE...]",
+                    help="a value (or several: one curve each) of every input but the phase")
+    pl.add_argument("--out", type=Path, default=Path("policy_plot.png"), help="PNG to write (default policy_plot.png)")
+    pl.add_argument("--outputs", default=None, metavar="NAME,NAME", help="output names (default: the run's report.json)")
+    pl.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
 
     sub.add_parser("plugins", help="list every registered component: kind, type, package, version")
     sub.add_parser("schema", help="print the JSON Schema of task files")
@@ -66,8 +91,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from lfdkit.spec.validate import load_task_file
 
     task = load_task_file(args.task)
+    for line in task._warning_lines:
+        print(line, file=sys.stderr)
     out = args.out if args.out is not None else Path("runs") / task.name
-    report = run_task(task, out=out, seed=args.seed, progress=not args.quiet)
+    report = run_task(task, out=out, seed=args.seed, progress=not args.quiet,
+                      allow_existing=args.allow_existing)
     from lfdkit.report.console import print_summary
 
     print_summary(report, out)
@@ -80,14 +108,44 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     bad = 0
     for path in args.tasks:
         try:
-            load_task_file(path)
+            task = load_task_file(path)
         except SpecError as exc:
             bad += 1
             for line in exc.problems:
                 print(line)
         else:
+            for line in task._warning_lines:  # valid; these do not change the exit status
+                print(line)
+            if args.data:
+                from lfdkit.spec.datacheck import data_problems
+                from lfdkit.spec.yamlsource import load_yaml
+
+                problems = data_problems(task, load_yaml(path))
+                if problems:
+                    bad += 1
+                    print("\n".join(problems))
+                    continue
             print(f"{path}: ok")
     return 1 if bad else 0
+
+
+def _cmd_init(args: argparse.Namespace) -> int:
+    from lfdkit.scaffold import init_project
+
+    for path in init_project(args.folder):
+        print(f"wrote {path}")
+    print(f"next: cd {args.folder} && lfdkit run task.yaml")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    _set_threads(args.threads)
+    from lfdkit.report.policy_plot import parse_at, plot_saved_policy
+
+    outputs = [o.strip() for o in args.outputs.split(",")] if args.outputs else None
+    path = plot_saved_policy(args.policy, parse_at(args.at), args.out, outputs=outputs, overwrite=args.overwrite)
+    print(f"wrote {path}")
+    return 0
 
 
 def _cmd_plugins(args: argparse.Namespace) -> int:
@@ -126,11 +184,83 @@ def _set_threads(n: int | None) -> None:
         torch.set_num_threads(n)
 
 
-COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "plugins": _cmd_plugins, "schema": _cmd_schema}
+COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "init": _cmd_init, "plot": _cmd_plot,
+            "plugins": _cmd_plugins, "schema": _cmd_schema}
+
+
+def _interrupted_now() -> None:
+    """End the process at once with the interrupted line and status 130 (nothing is being
+    written: no run folder is open)."""
+    try:
+        os.write(2, b"lfdkit: interrupted\n")
+    finally:
+        os._exit(EXIT_INTERRUPTED)
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    """SIGINT/SIGTERM handler: with no run folder open, exit at once (an interrupt during the
+    imports would otherwise leave half-imported modules and odd follow-up errors); with one open,
+    raise KeyboardInterrupt so that the run unwinds and leaves the folder in a clear state (not
+    while the marker or a rename is being written: then at the end of that)."""
+    runfolder.request_interrupt()
+    if not runfolder.writing():
+        _interrupted_now()
+    if not runfolder.in_critical_section():
+        raise KeyboardInterrupt
+
+
+def _install_signal_handlers() -> dict[int, object]:
+    """Install :func:`_on_signal` for SIGINT and SIGTERM; returns the previous handlers."""
+    previous: dict[int, object] = {}
+    for name in ("SIGINT", "SIGTERM"):
+        sig = getattr(signal, name, None)
+        if sig is not None:
+            try:
+                previous[sig] = signal.signal(sig, _on_signal)
+            except (ValueError, OSError):  # not the main thread (main() called from a thread)
+                pass
+    return previous
+
+
+def _os_error_line(exc: OSError) -> str:
+    """One line for an OSError: the path(s) and the system's reason."""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    if exc.filename is not None and exc.filename2 is not None:
+        return f"{exc.filename} -> {exc.filename2}: {reason}"
+    if exc.filename is not None:
+        return f"{exc.filename}: {reason}"
+    return f"{reason} ({type(exc).__name__})"
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
+    previous = _install_signal_handlers()
+    runfolder.reset_interrupt()
+    try:
+        status = _main(argv)
+    except BaseException as exc:  # an interrupt, or what an interrupt left behind (a half-made import)
+        if not (runfolder.interrupt_requested() or isinstance(exc, KeyboardInterrupt)):
+            raise
+        status = -1
+    finally:
+        for sig, handler in previous.items():  # main() called in-process (tests) leaves no trace
+            signal.signal(sig, handler)  # type: ignore[arg-type]
+    if status == -1 or runfolder.interrupt_requested():
+        print("lfdkit: interrupted", file=sys.stderr)
+        if _started_as_cli():
+            # the run folder is closed: exit now. After an interrupt inside the numerics, a
+            # normal interpreter exit was seen to end by SIGINT (status -2) instead of 130
+            for stream in (sys.stdout, sys.stderr):
+                try:
+                    stream.flush()
+                except (OSError, ValueError):
+                    pass
+            os._exit(EXIT_INTERRUPTED)
+        return EXIT_INTERRUPTED
+    return status
+
+
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     if args.trace_hooks:
         os.environ["LFDKIT_TRACE_HOOKS"] = "1"
@@ -144,12 +274,14 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"lfdkit: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
-    except KeyboardInterrupt:
-        print("lfdkit: interrupted", file=sys.stderr)
-        return 130
     except BrokenPipeError:  # output piped into e.g. `head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
+    except OSError as exc:  # disk full, permissions, a file where a folder should be, ...
+        if args.debug:
+            raise
+        print(f"lfdkit: error: {_os_error_line(exc)}", file=sys.stderr)
+        return EXIT_USER_ERROR
 
 
 if __name__ == "__main__":  # pragma: no cover

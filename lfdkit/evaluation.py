@@ -5,8 +5,19 @@ policies from the task's spec where it needs to, and records metrics
 (``ctx.metrics``: scalars and per-fold lists) and details (``ctx.details``).
 The metric functions themselves are numerics in :mod:`lfdkit.metrics`.
 
+No test demonstration is seen before it is tested: protocols split the demonstrations *as
+recorded* (``ctx.raw``) into folds; on each fold the alignment (``align``) is fitted on the
+training part only (:meth:`RunContext.align`, its reference recorded per fold), the policy is
+fitted on that, and every recorded sample of the test part is scored, at the test
+demonstration's own phase or at a causal phase estimate (``evaluate.test_alignment``,
+:meth:`RunContext.test_design`). So aligned and unaligned tasks, and all variants, score the
+same test samples. Variants are run on exactly the folds and named splits of the task's policy
+(``<variant>.<metric>``, ``<variant>.<split>.<metric>``). Every metric is also given per output
+(``<metric>[<output>]``), with the units of all of them in ``details.metric_units``.
+
 A protocol declares, with :func:`protocol`, which ``evaluate`` settings it reads (``uses``:
-any of ``test``, ``test_fraction``, ``stratify``, ``variants``, ``splits``) and the model of its
+any of ``test``, ``test_fraction``, ``stratify``, ``variants``, ``splits``, ``metrics``,
+``test_alignment``) and the model of its
 ``evaluate.options``; ``lfdkit validate`` then reports settings it would ignore and bad or
 unknown options at their lines. A protocol registered without a declaration is not checked.
 """
@@ -119,44 +130,126 @@ def score(name: str, Y: np.ndarray, pred: Any) -> float:
     return value
 
 
-def _score(ctx: RunContext, policy: Any, test: Dataset) -> dict[str, Any]:
-    """Metrics of ``policy`` on every sample of ``test``, plus its predictions."""
-    X, Y = ctx.design(test)
+def score_per_output(name: str, Y: np.ndarray, pred: Any) -> np.ndarray:
+    """``(m,)`` metric ``name`` of each output of a prediction against ``Y`` (n, m), with the
+    prediction's own distribution where it has one (as :func:`score`)."""
+    from lfdkit.errors import NumericalError
+    from lfdkit.metrics import PER_OUTPUT, _prepare
+
+    _prepare(Y, pred.mean, pred.var)
+    if name == "nlpd" and hasattr(pred, "logpdf"):
+        value = -np.mean(np.asarray(pred.logpdf(Y), dtype=np.float64).reshape(np.shape(Y)), axis=0)
+    elif name == "coverage95" and hasattr(pred, "interval"):
+        lo, hi = pred.interval(0.95)
+        value = np.mean((Y >= lo) & (Y <= hi), axis=0).astype(np.float64)
+    else:
+        value = np.asarray(PER_OUTPUT[name](Y, pred.mean, pred.var), dtype=np.float64)
+    if not np.all(np.isfinite(value)):
+        raise NumericalError(f"metric {name}: a per-output score is not finite")
+    return value
+
+
+def _output_units(ctx: RunContext) -> dict[str, str | None]:
+    """Output -> its unit in the demonstrations (``Demonstration.units``; None where none says)."""
+    data = ctx.raw if ctx.raw is not None else ctx.dataset
+    units: dict[str, str | None] = {}
+    for out in ctx.task.outputs:
+        given = [d.units[out] for d in data if d.units.get(out)]
+        units[out] = given[0] if given and all(u == given[0] for u in given) else (
+            f"inconsistent ({', '.join(sorted(set(given)))})" if given else None)
+    return units
+
+
+def _record_units(ctx: RunContext, names: list[str]) -> None:
+    """``details.metric_units``: the unit of each aggregate metric and of each per-output one
+    (``<metric>[<output>]``); they apply to every prefixed name (``<variant>.<split>.<metric>``)."""
+    from lfdkit.metrics import aggregate_unit, metric_unit
+
+    units = _output_units(ctx)
+    table = ctx.details.setdefault("metric_units", {})
+    for name in names:
+        table[name] = aggregate_unit(name, units)
+        for out, unit in units.items():
+            table[f"{name}[{out}]"] = metric_unit(name, unit)
+
+
+def _score(ctx: RunContext, policy: Any, test: Dataset, alignment: Any = None) -> dict[str, Any]:
+    """Metrics of ``policy`` on every recorded sample of ``test`` (:meth:`RunContext.test_design`),
+    aggregate and per output, plus its predictions and the test demonstrations' ``names`` and
+    ``lengths`` (their rows in ``X``/``Y``, in order: the plots draw one line per demonstration)."""
+    X, Y = ctx.test_design(test, alignment, policy)
     pred = policy.predict(X)
-    scores = {name: score(name, Y, pred) for name in ctx.task.evaluate.metrics}
-    return {"scores": scores, "X": X, "Y": Y, "mean": np.asarray(pred.mean), "var": np.asarray(pred.var)}
+    names = ctx.task.evaluate.metrics
+    scores = {name: score(name, Y, pred) for name in names}
+    per_output = {name: dict(zip(ctx.task.outputs, score_per_output(name, Y, pred).tolist())) for name in names}
+    return {"scores": scores, "per_output": per_output, "X": X, "Y": Y,
+            "mean": np.asarray(pred.mean), "var": np.asarray(pred.var),
+            "names": list(test.names), "lengths": [len(d) for d in test]}
 
 
 def _summarise(ctx: RunContext, folds: list[tuple[str, dict[str, Any]]], prefix: str = "") -> None:
-    """Mean metrics (and per-fold lists) into ``ctx.metrics`` under ``prefix``."""
+    """Mean metrics (and per-fold lists) into ``ctx.metrics`` under ``prefix``; per output as
+    ``<prefix><metric>[<output>]``."""
     names = ctx.task.evaluate.metrics
     for name in names:
         values = [f["scores"][name] for _, f in folds]
         ctx.metrics[f"{prefix}{name}"] = float(np.mean(values))
         if len(folds) > 1:
             ctx.metrics[f"{prefix}{name}_per_fold"] = values
+        for out in ctx.task.outputs:
+            ctx.metrics[f"{prefix}{name}[{out}]"] = float(np.mean([f["per_output"][name][out] for _, f in folds]))
     key = prefix.rstrip(".") or "main"
-    ctx.details.setdefault("folds", {})[key] = [{"test": label, **f["scores"]} for label, f in folds]
+    ctx.details.setdefault("folds", {})[key] = [
+        {"test": label, **({"reference": f["reference"]} if f.get("reference") is not None else {}),
+         "n_test_samples": int(len(f["Y"])), **f["scores"], "per_output": f["per_output"]} for label, f in folds]
     ctx.cache.setdefault("folds", {})[key] = folds
 
 
-def _leave_one_out(ctx: RunContext, spec: Any, prefix: str) -> None:
-    """Refit without each demonstration in turn and score on all samples of the held-out one."""
-    data = ctx.dataset
+#: A fold: (label, training demonstrations, test demonstrations), both as recorded (unaligned).
+Fold = tuple[str, Dataset, Dataset]
+
+
+def _run_folds(ctx: RunContext, folds: list[Fold], spec: Any, prefix: str, what: str) -> None:
+    """Fit (alignment and policy) on each fold's training part only and score its test part."""
+    label = f" ({prefix.rstrip('.')})" if prefix else ""
+    results = []
+    items = ctx.progress.track(folds, f"{what}{label}") if len(folds) > 1 else folds
+    for name, train, test in items:
+        aligned, alignment = _fold_alignment(ctx, train)
+        policy = ctx.fit_policy(aligned, spec)
+        result = _score(ctx, policy, test, alignment)
+        result["reference"] = getattr(alignment, "reference", None) if alignment is not None else None
+        results.append((name, result))
+    _summarise(ctx, results, prefix)
+
+
+def _fold_alignment(ctx: RunContext, train: Dataset) -> tuple[Dataset, Any]:
+    """The alignment fitted on ``train`` alone (cached by its demonstrations: variants share it)."""
+    key = tuple(train.names)
+    cache = ctx.cache.setdefault("fold_alignments", {})
+    if key not in cache:
+        cache[key] = ctx.align(train)
+    return cache[key]
+
+
+def _learning_set(ctx: RunContext) -> Dataset:
+    """The demonstrations protocols split, as recorded (before any alignment)."""
+    return ctx.raw if ctx.raw is not None else ctx.dataset
+
+
+def _leave_one_out(ctx: RunContext) -> list[Fold]:
+    """Refit (alignment and policy) without each demonstration in turn and score on every recorded
+    sample of the held-out one."""
+    data = _learning_set(ctx)
     if len(data) < 2:
         raise DataError("evaluate: leave_one_out needs at least 2 demonstrations")
-    label = f" ({prefix.rstrip('.')})" if prefix else ""
-    folds = []
-    for held_out, rest in ctx.progress.track(list(data.leave_one_out()), f"leave-one-out folds{label}"):
-        policy = ctx.fit_policy(rest, spec)
-        folds.append((held_out.name, _score(ctx, policy, Dataset([held_out]))))
-    _summarise(ctx, folds, prefix)
+    return [(held.name, rest, Dataset([held])) for held, rest in data.leave_one_out()]
 
 
 def _stratified_split(ctx: RunContext) -> tuple[Dataset, Dataset]:
     """The train_test split: named test demonstrations, or a seeded random (stratified) fraction."""
     spec = ctx.task.evaluate
-    data = ctx.dataset
+    data = _learning_set(ctx)
     if spec.test is not None:
         train, test = data.split(spec.test)
         if len(train) == 0:
@@ -188,13 +281,17 @@ def _stratified_split(ctx: RunContext) -> tuple[Dataset, Dataset]:
     return data.split(test)
 
 
-def _train_test(ctx: RunContext, spec: Any, prefix: str) -> None:
+def _train_test(ctx: RunContext) -> list[Fold]:
     """Fit on the training part and score on the test part (``test`` names, or a seeded random
-    ``test_fraction`` stratified by ``stratify``)."""
+    ``test_fraction`` stratified by ``stratify``), alignment and policy fitted on the training
+    part only, every recorded sample of the test part scored. With ``splits`` and none of ``test``,
+    ``test_fraction``, ``stratify`` given, only the named splits are run (no random split)."""
+    spec = ctx.task.evaluate
+    if spec.splits and not {"test", "test_fraction", "stratify"} & spec.model_fields_set:
+        return []
     train, test = _stratified_split(ctx)
-    policy = ctx.fit_policy(train, spec)
-    _summarise(ctx, [("test", _score(ctx, policy, test))], prefix)
     ctx.details["split"] = {"train": train.names, "test": test.names}
+    return [("test", train, test)]
 
 
 def matches(d: Any, selector: dict[str, list[Any]]) -> bool:
@@ -202,11 +299,13 @@ def matches(d: Any, selector: dict[str, list[Any]]) -> bool:
     return all(d.attrs.get(k) in vals for k, vals in selector.items())
 
 
-def _named_splits(ctx: RunContext) -> None:
-    """Each ``evaluate.splits`` entry: fit on its train part, test on its test part."""
+def _named_splits(ctx: RunContext) -> list[Fold]:
+    """Each ``evaluate.splits`` entry as a fold: its train part and its test part."""
+    data = _learning_set(ctx)
+    folds = []
     for name, split in ctx.task.evaluate.splits.items():
-        train = ctx.dataset.filter(lambda d, s=split.train: matches(d, s))
-        test = ctx.dataset.filter(lambda d, s=split.test: matches(d, s))
+        train = data.filter(lambda d, s=split.train: matches(d, s))
+        test = data.filter(lambda d, s=split.test: matches(d, s))
         if len(train) == 0 or len(test) == 0:
             part = "train" if len(train) == 0 else "test"
             raise DataError(f"evaluate.splits.{name}.{part}: no demonstration matches {getattr(split, part)}")
@@ -215,25 +314,50 @@ def _named_splits(ctx: RunContext) -> None:
             raise DataError(f"evaluate.splits.{name}: the demonstrations {both} match both the train part "
                             f"{split.train} and the test part {split.test}; a test demonstration must not "
                             "be learnt from")
-        policy = ctx.fit_policy(train)
-        _summarise(ctx, [(name, _score(ctx, policy, test))], f"{name}.")
         ctx.details.setdefault("splits", {})[name] = {"train": len(train), "test": len(test)}
+        folds.append((name, train, test))
+    return folds
 
 
-def _with_variants(fold: Callable[[RunContext, Any, str], None], uses: tuple[str, ...] = ()
+def _record_evaluation(ctx: RunContext) -> None:
+    """``details.evaluation``: how test demonstrations were placed and what the alignment saw."""
+    info: dict[str, Any] = {"test_samples": "every recorded sample of each test demonstration"}
+    if ctx.task.align is not None:
+        info["alignment"] = ("fitted on the training demonstrations of each fold only; the reference of "
+                             "each fold is in details.folds")
+        info["test_alignment"] = ctx.task.evaluate.test_alignment
+        if ctx.task.evaluate.test_alignment == "causal":
+            info["causal_reference"] = ("open-end DTW of the samples before each one onto the fold's policy mean "
+                                        "at the test demonstration's task inputs (onto the fold's reference "
+                                        "demonstration where the inputs vary along a demonstration)")
+    else:
+        info["test_alignment"] = "none (no align section: every demonstration at its own phase)"
+    ctx.details["evaluation"] = info
+
+
+def _with_variants(make_folds: Callable[[RunContext], list[Fold]], what: str, uses: tuple[str, ...] = ()
                    ) -> Callable[[RunContext], None]:
-    """Run ``fold`` for the task's policy, then for every variant, then the named splits."""
+    """Run the protocol's folds, then the named splits, for the task's policy and then for every
+    variant on exactly the same folds (the same training and test demonstrations)."""
 
     def run(ctx: RunContext) -> None:
         protocol_options(ctx)
-        fold(ctx, None, "")
-        variants = ctx.task.evaluate.variants
-        for name, variant in ctx.progress.track(list(variants.items()), "variants") if variants else ():
-            fold(ctx, variant.policy, f"{name}.")
-        _named_splits(ctx)
+        _record_evaluation(ctx)
+        _record_units(ctx, list(ctx.task.evaluate.metrics))
+        main = make_folds(ctx)
+        named = _named_splits(ctx)
+        policies: list[tuple[Any, str]] = [(None, "")]
+        policies += [(v.policy, f"{name}.") for name, v in ctx.task.evaluate.variants.items()]
+        for spec, prefix in policies:
+            if prefix:
+                ctx.progress.note(f"variant {prefix.rstrip('.')}")
+            if main:
+                _run_folds(ctx, main, spec, prefix, what)
+            for name, train, test in named:
+                _run_folds(ctx, [(name, train, test)], spec, f"{prefix}{name}.", f"split {name}")
 
-    run.__doc__ = fold.__doc__
-    return protocol(uses=("variants", "splits", *uses))(run)
+    run.__doc__ = make_folds.__doc__
+    return protocol(uses=("variants", "splits", "metrics", "test_alignment", *uses))(run)
 
 
 @protocol(options=OnlineAdaptationOptions)
@@ -241,7 +365,9 @@ def online_adaptation(ctx: RunContext) -> None:
     """For each held-out demonstration (``evaluate.holdout``): at every ``step`` phase samples,
     condition the learnt policy on the motion observed so far (via-points) and measure the MSPE
     (thesis 6.114) of the rest against the truth, demonstrations-only vs adaptive; reports the
-    final-third MSPEs and their ratio. Options: ``step`` (samples, integer >= 1 and fewer than a
+    final-third MSPEs and their ratio, averaged over outputs and per output (``[<output>]``). The
+    held-out demonstrations take no part in the alignment and are used at their own phase, every
+    recorded sample. Options: ``step`` (samples, integer >= 1 and fewer than a
     held-out demonstration's samples, default 5), ``via_variance`` (output units squared, > 0,
     default 1e-6), ``max_obs`` (integer >= 1, default 200)."""
     from lfdkit.adaptation.online import online_adaptation_mspe
@@ -249,9 +375,13 @@ def online_adaptation(ctx: RunContext) -> None:
     if ctx.holdout is None:
         raise DataError("evaluate: online_adaptation needs held-out demonstrations (evaluate.holdout)")
     opts = protocol_options(ctx)
+    _record_evaluation(ctx)
+    if ctx.task.align is not None:
+        ctx.details["evaluation"]["alignment"] = ("fitted on the demonstrations learnt from; the held-out "
+                                                  "demonstrations take no part in it (details.alignment)")
     runs = []
     for d in ctx.progress.track(list(ctx.holdout), "online adaptation"):
-        X, Y = ctx.design(Dataset([d]))
+        X, Y = ctx.test_design(Dataset([d]), ctx.alignment)
         if opts.step >= len(d):
             raise DataError(f"evaluate.options.step: {opts.step} is not fewer than the {len(d)} samples of the "
                             f"held-out demonstration {d.name!r}")
@@ -263,6 +393,21 @@ def online_adaptation(ctx: RunContext) -> None:
     ctx.metrics["mspe_final_prior"] = float(np.mean(prior))
     ctx.metrics["mspe_final_adaptive"] = float(np.mean(adaptive))
     ctx.metrics["mspe_ratio"] = float(np.mean(prior) / np.mean(adaptive))
+    from lfdkit.metrics import aggregate_unit, metric_unit
+
+    units = _output_units(ctx)
+    table = ctx.details.setdefault("metric_units", {})
+    for j, out in enumerate(ctx.task.outputs):  # per output: each in its own units squared
+        p = float(np.mean([_final(r["mspe_prior_outputs"][:, j]) for _, _, r in runs]))
+        a = float(np.mean([_final(r["mspe_adaptive_outputs"][:, j]) for _, _, r in runs]))
+        ctx.metrics[f"mspe_final_prior[{out}]"] = p
+        ctx.metrics[f"mspe_final_adaptive[{out}]"] = a
+        ctx.metrics[f"mspe_ratio[{out}]"] = p / a if a > 0 else None
+        table[f"mspe_final_prior[{out}]"] = table[f"mspe_final_adaptive[{out}]"] = metric_unit("mspe", units[out])
+        table[f"mspe_ratio[{out}]"] = "1"
+    table["mspe_final_prior"] = table["mspe_final_adaptive"] = aggregate_unit("mspe", units)
+    table["mspe_ratio"] = ("mixed: 1, a ratio of MSPEs averaged over outputs of different units (see the "
+                           "per-output ratios)" if len(set(units.values())) > 1 else "1")
     ctx.details["online_adaptation"] = [
         {"test": d.name, "final_prior": r["final_prior"], "final_adaptive": r["final_adaptive"],
          "ratio": r["ratio"], "phase": r["phase"], "mspe_prior": r["mspe_prior"], "mspe_adaptive": r["mspe_adaptive"]}
@@ -271,9 +416,16 @@ def online_adaptation(ctx: RunContext) -> None:
     ctx.cache["online_adaptation"] = runs
 
 
+def _final(values: np.ndarray, final_fraction: float = 1.0 / 3.0) -> float:
+    """Mean of the last ``final_fraction`` of ``values`` (T,), as ``online_adaptation_mspe``'s
+    ``final_*`` summaries."""
+    start = int(np.floor(len(values) * (1.0 - final_fraction)))
+    return float(np.mean(values[start:]))
+
+
 #: Evaluation protocols by name (``evaluate.protocol``); each records into ``ctx.metrics``.
 PROTOCOLS: dict[str, Callable[[RunContext], None]] = {
-    "leave_one_out": _with_variants(_leave_one_out),
-    "train_test": _with_variants(_train_test, uses=("test", "test_fraction", "stratify")),
+    "leave_one_out": _with_variants(_leave_one_out, "leave-one-out folds"),
+    "train_test": _with_variants(_train_test, "train/test split", uses=("test", "test_fraction", "stratify")),
     "online_adaptation": online_adaptation,
 }

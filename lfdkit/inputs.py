@@ -104,6 +104,24 @@ class InputSchema:
             start += v.width
         return out
 
+    def missing_columns(self, demo: Any, outputs: Sequence[str]) -> list[str]:
+        """Every problem of ``demo`` (channels/attrs) for these inputs and ``outputs``, one text per
+        variable or output that lacks a column: an SE(3) input names all six of its channels
+        (``<name>_rx, _ry, _rz, _x, _y, _z``) and which of them are missing. Empty when complete."""
+        have = set(demo.channels) | set(demo.attrs) | {"t", "phase"}
+        problems: list[str] = []
+        for v in self.variables:
+            lacking = [c for c in v.columns if c not in have]
+            if not lacking:
+                continue
+            if v.type == "se3":
+                problems.append(f"se3 input {v.name!r} needs channels {', '.join(v.columns)} "
+                                f"(axis-angle in rad, then translation); missing {', '.join(lacking)}")
+            else:
+                problems.append(f"input {v.name!r}")
+        problems += [f"output {o!r}" for o in outputs if o not in have]
+        return problems
+
     def levels(self) -> dict[str, list[str]]:
         return {v.name: list(v.levels) for v in self.variables if v.levels}
 

@@ -19,6 +19,11 @@ points, ``m`` outputs; a 1-D ``(n,)`` array is read as ``(n, 1)``), in the units
                i.e. mean_ij of ``(mu - y)^2 + var`` (data units squared)
 =============  =====================================================================
 
+The aggregates above average over outputs: where the outputs have different units (x, y in m,
+theta in rad) the aggregate mixes them, which :func:`aggregate_unit` says; :func:`metric_unit`
+gives the unit of a metric of one output (``rmse``: the output's unit, ``mse``/``mspe``: its
+square, ``r2``/``coverage95``: ``1``, ``nlpd``: nats of a density per output unit).
+
 :data:`METRICS` maps these names to the functions (the ``evaluate.metrics`` list of a task);
 :data:`PER_OUTPUT` gives the ``(m,)`` versions, and :func:`mspe_pointwise` the ``(n,)`` MSPE
 along a trajectory. For a Student-t predictive (variance ``var``, degrees of freedom ``dof``)
@@ -67,16 +72,29 @@ def _prepare(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray | None = None
     return y, mu, v
 
 
+def _pow2_above(a: np.ndarray, axis: int | None) -> np.ndarray:
+    """A power of two >= max |a| (along ``axis``; 1 where that is 0): dividing by it is exact, so
+    squares of the quotient neither underflow nor overflow whatever the units of ``a``."""
+    top = np.max(np.abs(a), axis=axis)
+    return np.ldexp(1.0, np.frexp(np.where(top > 0, top, 1.0))[1])
+
+
 def rmse_per_output(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray | None = None) -> np.ndarray:
-    """``(m,)`` root mean squared error of each output."""
+    """``(m,)`` root mean squared error of each output (scale-safe: the errors are divided by a
+    power of two near their magnitude before squaring, so errors of 1e-300 give 1e-300, not 0)."""
     y, mu, _ = _prepare(y_true, mean, var)
-    return np.sqrt(np.mean((y - mu) ** 2, axis=0))
+    d = y - mu
+    p = _pow2_above(d, 0)
+    return np.sqrt(np.mean((d / p) ** 2, axis=0)) * p
 
 
 def rmse(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray | None = None) -> float:
-    """Root mean squared error over all points and outputs (data units); ``var`` is unused."""
+    """Root mean squared error over all points and outputs (data units, scale-safe as
+    :func:`rmse_per_output`); ``var`` is unused."""
     y, mu, _ = _prepare(y_true, mean, var)
-    return float(np.sqrt(np.mean((y - mu) ** 2)))
+    d = y - mu
+    p = float(_pow2_above(d, None))
+    return float(np.sqrt(np.mean((d / p) ** 2)) * p)
 
 
 def mse(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray | None = None) -> float:
@@ -89,9 +107,13 @@ def r2_per_output(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray | None =
     """``(m,)`` coefficient of determination ``1 - SSE_j / SST_j`` of each output.
 
     A constant output (``SST_j = 0``) scores 1 if predicted exactly and 0 otherwise
-    (scikit-learn's ``force_finite`` convention).
+    (scikit-learn's ``force_finite`` convention). Scale-invariant: ``y_true`` and ``mean`` of
+    each output are divided by the same power of two near their magnitude first, so data of
+    1e-300 are scored like data of 1 (their squares would underflow to 0 and score 1).
     """
     y, mu, _ = _prepare(y_true, mean, var)
+    p = _pow2_above(np.concatenate([y, mu]), 0)
+    y, mu = y / p, mu / p
     sse = np.sum((y - mu) ** 2, axis=0)
     sst = np.sum((y - y.mean(axis=0)) ** 2, axis=0)
     out = np.ones_like(sse)
@@ -234,6 +256,38 @@ PER_OUTPUT: dict[str, Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 }
 
 
+#: How the unit of each metric follows from the unit ``u`` of the output it scores.
+_UNIT_OF: dict[str, str] = {"rmse": "{u}", "mse": "{u}^2", "mspe": "{u}^2", "r2": "1",
+                            "coverage95": "1", "nlpd": "nats (density per {u})"}
+
+
+def metric_unit(name: str, unit: str | None) -> str | None:
+    """Unit of metric ``name`` of one output whose unit is ``unit`` (None: unknown); None for a
+    metric whose unit is not known here."""
+    pattern = _UNIT_OF.get(name)
+    if pattern is None:
+        return None
+    if "{u}" in pattern and not unit:
+        return "1" if name in ("r2", "coverage95") else None
+    return pattern.format(u=unit)
+
+
+def aggregate_unit(name: str, units: dict[str, str | None]) -> str | None:
+    """Unit of the aggregate of metric ``name`` over outputs with ``units`` (output -> unit).
+
+    The unit itself when every output shares it (or the metric is dimensionless); otherwise
+    ``"mixed: ..."`` listing each output's unit: such an aggregate averages quantities in
+    different units and is not a physical quantity (read the per-output values).
+    """
+    per = {out: metric_unit(name, u) for out, u in units.items()}
+    distinct = set(per.values())
+    if len(distinct) == 1:
+        only = distinct.pop()
+        return only if only is not None else "unknown (the outputs have no units)"
+    listed = ", ".join(f"{out}: {u or 'unknown'}" for out, u in per.items())
+    return f"mixed: {listed} (mean over outputs of different units)"
+
+
 def evaluate(names: Iterable[str], y_true: np.ndarray, mean: np.ndarray,
              var: np.ndarray) -> dict[str, float]:
     """``{name: METRICS[name](y_true, mean, var)}`` for each name (KeyError lists the known)."""
@@ -245,8 +299,8 @@ def evaluate(names: Iterable[str], y_true: np.ndarray, mean: np.ndarray,
     return out
 
 
-__all__ = ["METRICS", "PER_OUTPUT", "Metric", "Z95", "coverage", "coverage95",
+__all__ = ["METRICS", "PER_OUTPUT", "Metric", "Z95", "aggregate_unit", "coverage", "coverage95",
            "coverage95_per_output", "coverage_per_output", "evaluate", "mse", "mspe",
-           "mspe_per_output", "mspe_pointwise", "nlpd", "nlpd_per_output", "nlpd_pointwise",
+           "metric_unit", "mspe_per_output", "mspe_pointwise", "nlpd", "nlpd_per_output", "nlpd_pointwise",
            "coverage95_student_t", "nlpd_student_t", "nlpd_student_t_pointwise",
            "r2", "r2_per_output", "rmse", "rmse_per_output"]

@@ -42,8 +42,11 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
+from lfdkit.data.npzcheck import load_npz
 from lfdkit.errors import DataError, LfdkitError
+from lfdkit.gp.scaling import STD_MAX, STD_MIN, standardise_outputs
 from lfdkit.inputs import InputSchema
+from lfdkit.runfolder import replacing_file, write_file
 
 if TYPE_CHECKING:
     from lfdkit.gp.params import Parameter
@@ -57,14 +60,20 @@ _Save = TypeVar("_Save", bound=Callable[..., Any])
 
 
 def write_policy(directory: str | Path, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> Path:
-    """Write ``meta`` (JSON-compatible; must hold ``policy``) and ``arrays`` into ``directory``."""
+    """Write ``meta`` (JSON-compatible; must hold ``policy``) and ``arrays`` into ``directory``:
+    each file atomically under a temporary name, never through a symbolic link (a link at
+    ``arrays.npz`` or ``policy.json`` is replaced, its target untouched)."""
     from lfdkit import __version__
 
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     full = {"format": FORMAT, "lfdkit_version": __version__, **meta}
-    (d / META_FILE).write_text(json.dumps(full, indent=2, allow_nan=False) + "\n")
-    np.savez(d / ARRAYS_FILE, **{k: np.asarray(v) for k, v in arrays.items()})
+    text = json.dumps(full, indent=2, allow_nan=False) + "\n"  # a ValueError before anything is written
+    # each file under a temporary name, then renamed into place (lfdkit.runfolder.replacing_file):
+    # never written through a symbolic link, never left half-written
+    with replacing_file(d / ARRAYS_FILE) as f:
+        np.savez(f, **{k: np.asarray(v) for k, v in arrays.items()})
+    write_file(d / META_FILE, text.encode("utf-8"))
     return d
 
 
@@ -136,16 +145,19 @@ def read_policy_files(directory: str | Path) -> tuple[dict[str, Any], dict[str, 
     elif not isinstance(meta.get("policy"), dict):
         raise DataError(f"{meta_path}: 'policy' must be the policy's mapping (with 'type'), got "
                         f"{json.dumps(meta.get('policy'))[:40]}")
-    if not arrays_path.is_file():
-        raise DataError(f"{arrays_path}: cannot read the saved arrays: no such file")
+    if not arrays_path.is_file():  # never read a FIFO (it blocks) or a device
+        raise DataError(f"{arrays_path}: cannot read the saved arrays: "
+                        f"{'not a regular file' if arrays_path.exists() else 'no such file'}")
     if not zipfile.is_zipfile(arrays_path):
         raise DataError(f"{arrays_path}: cannot read the saved arrays: not a .npz (zip) archive, "
                         f"the file is truncated or corrupt")
     try:
-        with np.load(arrays_path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
-        # ValueError also covers object arrays refused by allow_pickle=False
+        # every array header against the file and the limit before np.load allocates
+        # (lfdkit.data.npzcheck): a tiny file cannot claim a huge array
+        arrays = load_npz(arrays_path)
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error, NotImplementedError) as exc:
+        # ValueError also covers object arrays refused by allow_pickle=False; NotImplementedError
+        # an unknown zip version or compression method
         raise DataError(f"{arrays_path}: cannot read the saved arrays (truncated or corrupt?): "
                         f"{exc}") from None
     return (SavedEntries(meta, str(meta_path), kind="entry"),
@@ -161,8 +173,10 @@ def _int_entry(path: str, where: str, value: Any, minimum: int) -> int:
 def check_saved_state(meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
     """Check the entries of the standard layout that are present (every lfdkit policy writes
     them; a plugin policy may write fewer): ``shapes`` (``N``, ``input_dim``, ``output_dim``),
-    the arrays ``X`` (N, d, finite), ``Y`` (N, m, no inf; NaN marks a missing output),
-    ``y_mean`` / ``y_std`` (m,) (finite; ``y_std`` > 0), ``noise_var`` (N, m, >= 0),
+    the arrays ``X`` (N, d, finite), ``Y`` (N, m, no inf; NaN marks a missing output, but every
+    output has a value; each output's scale representable, :mod:`lfdkit.gp.scaling`),
+    ``y_mean`` / ``y_std`` (m,) (finite; ``y_std`` in ``[STD_MIN, STD_MAX]``, ``|y_mean| <=
+    STD_MAX``; the standardised ``Y`` finite), ``noise_var`` (N, m, finite, >= 0),
     ``outputs`` (one object per output) and that every array holds numbers. The first problem
     is a :class:`DataError` naming the file."""
     mp, ap = _source(meta, META_FILE), _source(arrays, ARRAYS_FILE)
@@ -198,6 +212,15 @@ def check_saved_state(meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray])
         N, m = Y.shape
         if np.isinf(Y).any():
             raise DataError(f"{ap}: array 'Y' (training outputs) has infinite values")
+        empty = np.flatnonzero(np.isnan(Y).all(axis=0)) if Y.shape[0] else np.zeros(0, dtype=int)
+        if empty.size:
+            raise DataError(f"{ap}: array 'Y' (training outputs) has no value for output {int(empty[0])} "
+                            f"(all NaN)")
+        try:
+            standardise_outputs(Y, False)  # the scale of each output is representable, as at fit time
+        except DataError as exc:
+            raise DataError(f"{ap}: array 'Y' (training outputs): {exc}") from None
+    scaling = {}
     for key in ("y_mean", "y_std"):
         a = check(key, 1, (m,), "output standardisation")
         if a is None:
@@ -206,6 +229,18 @@ def check_saved_state(meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray])
         if not np.isfinite(a).all() or (key == "y_std" and not (a > 0).all()):
             raise DataError(f"{ap}: array {key!r} (output standardisation) must be finite"
                             f"{' and > 0' if key == 'y_std' else ''}, got {a.tolist()}")
+        # the range fit can give (lfdkit.gp.scaling): a std of 1e300 would make every variance inf
+        lo, hi = (STD_MIN, STD_MAX) if key == "y_std" else (-STD_MAX, STD_MAX)
+        if not ((a >= lo) & (a <= hi)).all():
+            raise DataError(f"{ap}: array {key!r} (output standardisation) must lie in [{lo:.3g}, {hi:.3g}] "
+                            f"(variances in the output units are not representable beyond), got {a.tolist()}")
+        scaling[key] = a
+    if Y is not None and len(scaling) == 2:
+        with np.errstate(all="ignore"):
+            Z = (Y - scaling["y_mean"]) / scaling["y_std"]
+        if np.isinf(Z).any():
+            raise DataError(f"{ap}: the standardised training outputs (Y - y_mean) / y_std overflow; "
+                            f"'y_mean' / 'y_std' do not fit 'Y'")
     nv = check("noise_var", 2, (N, m), "per-sample noise variances")
     if nv is not None and not (np.isfinite(nv).all() and (nv >= 0).all()):
         raise DataError(f"{ap}: array 'noise_var' (per-sample noise variances) must be finite and >= 0")
@@ -250,7 +285,7 @@ def write_input_schema(directory: str | Path, schema: InputSchema | None) -> Non
         path.unlink(missing_ok=True)
         return
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(schema.to_json(), indent=2) + "\n", encoding="utf-8")
+    write_file(path, (json.dumps(schema.to_json(), indent=2) + "\n").encode("utf-8"))  # never through a link
 
 
 def read_input_schema(directory: str | Path) -> InputSchema | None:
@@ -261,7 +296,7 @@ def read_input_schema(directory: str | Path) -> InputSchema | None:
     try:
         return InputSchema.from_json(json.loads(path.read_text(encoding="utf-8")))
     except (OSError, ValueError, TypeError, KeyError, LfdkitError) as exc:
-        raise DataError(f"{path}: cannot read the saved input schema: {exc}") from None
+        raise DataError(f"{path}: cannot read the saved input schema: {_one_line(exc)}") from None
 
 
 def saves_input_schema(save: _Save) -> _Save:
@@ -338,10 +373,19 @@ def _load_adapted(directory: Path, meta: SavedEntries, arrays: SavedEntries) -> 
     except DataError as exc:
         if str(exc).startswith(str(directory)):
             raise
-        raise DataError(f"{where}: cannot restore the saved {spec['type']!r} adaptation: {exc}") from None
+        raise DataError(f"{where}: cannot restore the saved {spec['type']!r} adaptation: {_one_line(exc)}") from None
     except (LfdkitError, KeyError, IndexError, TypeError, ValueError) as exc:
         raise DataError(f"{where}: cannot restore the saved {spec['type']!r} adaptation from it and "
-                        f"{ARRAYS_FILE}: {exc}") from None
+                        f"{ARRAYS_FILE}: {_one_line(exc)}") from None
+
+
+def _one_line(exc: BaseException) -> str:
+    """``exc`` as one line: a :class:`~lfdkit.errors.SpecError`'s problems joined with ``; ``
+    (a saved policy's error is one line naming the file)."""
+    problems = getattr(exc, "problems", None)
+    lines = list(problems) if problems else str(exc).splitlines()
+    text = "; ".join(line.strip() for line in lines if line.strip()) or type(exc).__name__
+    return text.replace("\r", "\\r").replace("\n", "\\n")  # a newline inside a key or value
 
 
 def load_policy(directory: str | Path) -> Any:
@@ -360,17 +404,18 @@ def load_policy(directory: str | Path) -> Any:
         return _with_schema(policy, directory)
     try:
         policy = lfdkit.build("policy", dict(meta["policy"]))
-    except LfdkitError as exc:
-        raise DataError(f"{where}: policy: {exc}") from None
+    except (LfdkitError, ValueError, TypeError, KeyError, IndexError, RuntimeError) as exc:
+        # a tampered mapping: a SpecError, or a component's own check (e.g. a value out of bounds)
+        raise DataError(f"{where}: policy: {_one_line(exc)}") from None
     try:
         policy.load_state(_for_load_state(meta), arrays, lambda spec: lfdkit.build("kernel", spec))
     except DataError as exc:
         if str(exc).startswith(str(Path(directory))):
             raise
-        raise DataError(f"{where}: cannot restore the saved policy: {exc}") from None
+        raise DataError(f"{where}: cannot restore the saved policy: {_one_line(exc)}") from None
     except (LfdkitError, KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
         # whatever check_saved_state cannot see (e.g. a kernel spec the build refuses)
-        detail = f"missing entry {exc}" if type(exc) is KeyError else str(exc)
+        detail = f"missing entry {exc}" if type(exc) is KeyError else _one_line(exc)
         raise DataError(f"{where}: cannot restore the saved {meta['policy'].get('type')!r} policy "
                         f"from it and {ARRAYS_FILE}: {detail}") from None
     return _with_schema(policy, directory)

@@ -3,14 +3,15 @@
 Plumbing only: each stage calls components through their protocols
 (``interface.load``, ``aligner.align``, ``policy.fit/predict/save``,
 ``adaptation.apply``, ``backend.execute``) and the evaluation protocols of
-:mod:`lfdkit.evaluation`. Nothing is written before the demonstrations have
-been loaded and checked, and everything is written into ``out`` only.
+:mod:`lfdkit.evaluation`. No output is written before the demonstrations have
+been loaded and checked (a rerun only removes its folder's old ``report.json`` and marks the
+folder as running), and everything is written into ``out`` only.
 
-The output folder is marked as an lfdkit run (:data:`RUN_MARKER`, written before anything else)
-and the marker lists every output as it is written, so that a later run into the same folder,
-after a finished or a failed one, removes exactly the previous run's outputs (and nothing
-else) before writing its own; a non-empty folder without the marker (or, from older versions,
-``report.json``) is refused.
+The output folder is a :class:`lfdkit.runfolder.RunFolder`: checked before any work, locked
+(one run at a time), its previous ``report.json`` removed at the start; once the data are
+checked, the previous run's recorded outputs (and nothing else) are removed and every output is
+written under a temporary name, recorded in the marker (:data:`RUN_MARKER`) and moved into
+place; ``report.json`` is written last. See :mod:`lfdkit.runfolder` for the rules.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from __future__ import annotations
 import inspect
 import json
 import math
-import shutil
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,10 +28,12 @@ import numpy as np
 
 from lfdkit import __version__
 from lfdkit.data.demonstration import Dataset
+from lfdkit.data.orientation import OrientationFrame, recorded_outputs, with_tangent_units
 from lfdkit.errors import DataError, LfdkitError
 from lfdkit.inputs import InputSchema
 from lfdkit.persist import save_policy  # also imported from here by older code
 from lfdkit.report.progress import StageProgress
+from lfdkit.runfolder import RUN_MARKER, RunFolder  # noqa: F401  (RUN_MARKER: also imported from here)
 from lfdkit.spec.task import TaskSpec
 
 
@@ -49,10 +51,6 @@ def component_errors(what: str) -> Iterator[None]:
         raise LfdkitError(f"{what}: {str(exc).strip() or type(exc).__name__}") from exc
 
 
-#: File marking a folder as an lfdkit run folder; lists the outputs lfdkit wrote there.
-RUN_MARKER = ".lfdkit-run.json"
-
-
 @dataclass
 class RunContext:
     """Everything a stage may need; passed to evaluation protocols and backends."""
@@ -63,22 +61,49 @@ class RunContext:
     progress: StageProgress
     seed: int
     dataset: Dataset | None = None  #: the demonstrations learnt from (after alignment)
-    holdout: Dataset | None = None  #: held-out demonstrations (``evaluate.holdout``), never learnt from
+    holdout: Dataset | None = None  #: held-out demonstrations (``evaluate.holdout``), never learnt from nor aligned
+    raw: Dataset | None = None  #: the demonstrations learnt from, as recorded (before alignment)
+    alignment: Any = None  #: the alignment fitted on ``raw`` (``aligner.fit``), None without ``align``
     policy: Any = None
     metrics: dict[str, Any] = field(default_factory=dict)
     details: dict[str, Any] = field(default_factory=dict)  #: larger per-stage results for report.json
     artifacts: list[str] = field(default_factory=list)  #: files written, relative to out_dir
     cache: dict[str, Any] = field(default_factory=dict)  #: in-memory results for plots (not in report)
-    out_ready: bool = False  #: the output folder exists and is marked (:func:`_prepare_out`)
+    folder: RunFolder | None = None  #: the output folder, once prepared (:func:`_prepare_out`)
 
     def add_artifact(self, name: str) -> str:
-        """Record ``name`` (relative to ``out_dir``; a folder ends with ``/``) as an output of this
-        run, in ``artifacts`` and in the folder's marker, before it is written; returns ``name``."""
+        """Claim ``name`` (relative to ``out_dir``; a folder ends with ``/``) as an output of this
+        run before a component writes it into ``out_dir`` itself: refused (:class:`LfdkitError`)
+        if that name exists and lfdkit did not write it; recorded in the folder's marker when the
+        run ends. Prefer :meth:`output_file` / :meth:`output_dir`, which write atomically."""
+        if name not in self.artifacts:
+            if self.folder is not None:
+                self.folder.register(name)
+            self.artifacts.append(name)
+        return name
+
+    @contextmanager
+    def output_file(self, name: str) -> Iterator[Path]:
+        """A path to write the output file ``name`` (top level of ``out_dir``) to: a fresh
+        temporary file, moved to ``name`` (and recorded) only when the block ends without error."""
+        if self.folder is None:
+            raise LfdkitError(f"{name}: the output folder is not prepared yet")
+        with self.folder.output_file(name) as path:
+            yield path
         if name not in self.artifacts:
             self.artifacts.append(name)
-        if self.out_ready:
-            _write_marker(self)
-        return name
+
+    @contextmanager
+    def output_dir(self, name: str) -> Iterator[Path]:
+        """A fresh folder to write the output folder ``name`` (``policy/``) into, moved into place
+        (and recorded) only when the block ends without error."""
+        if self.folder is None:
+            raise LfdkitError(f"{name}: the output folder is not prepared yet")
+        with self.folder.output_dir(name) as path:
+            yield path
+        label = name.rstrip("/") + "/"
+        if label not in self.artifacts:
+            self.artifacts.append(label)
 
     @property
     def input_names(self) -> list[str]:
@@ -97,6 +122,74 @@ class RunContext:
         """``X (N, D)``, ``Y (N, m)`` of ``data`` for this task's inputs and outputs."""
         return self.schema.design(data, self.task.outputs)
 
+    def align(self, data: Dataset) -> tuple[Dataset, Any]:
+        """``data`` (training demonstrations, as recorded) aligned by the task's aligner, and the
+        fitted alignment (``aligner.fit(demos, channels)``; None for an aligner with ``align``
+        only, or a task without ``align``). Nothing but ``data`` is seen by the aligner."""
+        spec = self.task.align
+        if spec is None:
+            return data, None
+        aligner = spec.build()
+        demos, channels = list(data), list(self.task.outputs)
+        with component_errors(f"align ({spec.type})"):
+            if hasattr(aligner, "fit"):
+                fitted = self.call(aligner.fit, demos=demos, channels=channels)
+                aligned = fitted.demos
+            else:
+                fitted, aligned = None, self.call(aligner.align, demos=demos, channels=channels)
+        return (aligned if isinstance(aligned, Dataset) else Dataset(aligned)), fitted
+
+    def test_design(self, test: Dataset, alignment: Any = None, policy: Any = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """``X (N, D)``, ``Y (N, m)`` of every recorded sample of the test demonstrations ``test``
+        (never aligned as a whole): at their own phase (``evaluate.test_alignment: own_phase``)
+        or at the causal phase estimate of ``alignment`` (``causal``: each sample placed from the
+        samples before it, :meth:`~lfdkit.alignment.align.DTWAlignment.causal_phase`), matched onto
+        ``policy``'s mean for the demonstration's task inputs where :meth:`causal_template` gives
+        one, else onto the fold's reference demonstration."""
+        frame = getattr(policy if policy is not None else self.policy, "orientation_frame", None)
+        test = test if frame is None else frame.apply(test)  # tangent channels at the fold's reference
+        X, Y = self.design(test)
+        if self.task.align is None or self.task.evaluate.test_alignment != "causal":
+            return X, Y
+        if alignment is None or not hasattr(alignment, "causal_phase"):
+            raise LfdkitError(f"evaluate.test_alignment: causal needs an aligner that can place a new "
+                              f"demonstration (fit(...).causal_phase); '{self.task.align.type}' cannot; "
+                              "use test_alignment: own_phase")
+        names = self.schema.column_names()
+        rows = np.cumsum([0, *(len(d) for d in test)])
+        for k, d in enumerate(test):
+            block = slice(rows[k], rows[k + 1])
+            template = self.causal_template(X[block], alignment, policy)
+            with component_errors(f"align ({self.task.align.type})"):
+                s = np.asarray(alignment.causal_phase(d, template) if template is not None
+                               else alignment.causal_phase(d), dtype=np.float64)
+            t_ref = alignment.reference_t
+            for col, value in (("phase", s), ("t", t_ref[0] + s * (t_ref[-1] - t_ref[0]))):
+                if col in names:
+                    X[block, names.index(col)] = value
+        return X, Y
+
+    def causal_template(self, X: np.ndarray, alignment: Any, policy: Any) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(phase (S,), mean (S, c))``: ``policy``'s mean along the common phase grid at the task
+        inputs of one test demonstration (its rows ``X``), in the alignment's channels; None where
+        that is not defined (no policy, no ``phase`` input, inputs other than the phase that vary
+        along the demonstration, or alignment channels that are not outputs)."""
+        names = self.schema.column_names()
+        channels = list(getattr(alignment, "channels", []) or [])
+        grid = getattr(getattr(alignment, "result", None), "phase", None)
+        if (policy is None or grid is None or "phase" not in names or not channels
+                or not set(channels) <= set(self.task.outputs)):
+            return None
+        col = names.index("phase")
+        others = [j for j in range(X.shape[1]) if j != col]
+        if others and not np.all(X[:, others] == X[0, others]):
+            return None
+        Xg = np.repeat(X[:1], len(grid), axis=0)
+        Xg[:, col] = grid
+        mean = np.asarray(policy.predict(Xg).mean)
+        return np.asarray(grid, dtype=np.float64), mean[:, [self.task.outputs.index(c) for c in channels]]
+
     def training_set(self, data: Dataset) -> Dataset:
         """``data`` as used for learning (resampled if the task says so)."""
         return data.resample(self.task.resample) if self.task.resample else data
@@ -107,7 +200,8 @@ class RunContext:
 
     def fit_policy(self, data: Dataset, spec: Any = None) -> Any:
         """A policy built from ``spec`` (default: the task's) and fitted to ``data``."""
-        train = self.training_set(data)
+        frame = self.orientation_frame(data)
+        train = self.training_set(data if frame is None else frame.apply(data))
         X, Y = self.design(train)
         policy = self.new_policy(spec)
         extra = {"groups": train.groups()} if "groups" in inspect.signature(policy.fit).parameters else {}
@@ -125,7 +219,16 @@ class RunContext:
             with component_errors(f"policy '{name}'"):
                 policy.fit(X, Y, dY=dY, dX=dX, derivative_dim=dim, **extra)
         policy.input_schema = self.schema
+        if frame is not None:
+            policy.orientation_frame = frame
         return policy
+
+    def orientation_frame(self, data: Dataset) -> OrientationFrame | None:
+        """The reference rotations of the task's ``orientation_outputs`` fitted on ``data`` (the
+        training demonstrations only; docs/orientation.md), None without orientation outputs."""
+        if not self.task.orientation_outputs:
+            return None
+        return OrientationFrame.fit(data, self.task.outputs, self.task.orientation_outputs)
 
     def derivative_data(self, data: Dataset) -> tuple[np.ndarray, np.ndarray, int]:
         """``dX (Nd, D)``, ``dY (Nd, m)`` (NaN for outputs without a derivative channel) and the
@@ -159,93 +262,39 @@ class RunContext:
 
 
 def run_task(task: TaskSpec, out: str | Path | None = None, seed: int | None = None,
-             progress: bool = True) -> dict[str, Any]:
-    """Run every stage the task asks for and return the report (also written to ``out/report.json``)."""
+             progress: bool = True, allow_existing: bool = False) -> dict[str, Any]:
+    """Run every stage the task asks for and return the report (also written to ``out/report.json``).
+
+    ``out`` (default ``runs/<task name>``) must be new, empty or an lfdkit run folder;
+    ``allow_existing`` lets lfdkit write beside files it did not make (it never deletes or replaces
+    them). The folder is locked for the run; see :mod:`lfdkit.runfolder`."""
     out_dir = Path(out) if out is not None else Path("runs") / task.name
-    _check_out(out_dir)
     seed = task.seed if seed is None else seed
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise LfdkitError(f"seed: expected a whole number >= 0, got {seed!r}")
-    ctx = RunContext(task=task, out_dir=out_dir, rng=np.random.default_rng(seed),
-                     progress=StageProgress(progress), seed=int(seed))
-    _acquire(ctx)
-    _align(ctx)
-    _split_holdout(ctx)
-    _prepare_out(ctx)
-    try:
+    folder = RunFolder(out_dir, task.name, allow_existing=allow_existing)
+    with folder.session():  # checks (and, rerunning, lock + remove report.json); closed with the outcome
+        ctx = RunContext(task=task, out_dir=out_dir, rng=np.random.default_rng(seed),
+                         progress=StageProgress(progress), seed=int(seed))
+        _acquire(ctx)
+        _split_holdout(ctx)  # before alignment: held-out demonstrations take no part in it
+        _align(ctx)
+        _prepare_out(ctx, folder)
         _learn(ctx)
         _adapt(ctx)
         _execute(ctx)
         _evaluate(ctx)
         return _report(ctx)
-    finally:
-        try:
-            _write_marker(ctx)  # also lists what a backend or plugin appended to ctx.artifacts
-        except OSError:
-            pass  # the error being raised, if any, says more
 
 
-def _check_out(out_dir: Path) -> None:
-    """Refuse an output folder lfdkit cannot or must not write into, before any work is done."""
-    if out_dir.exists() and not out_dir.is_dir():
-        raise LfdkitError(f"--out {out_dir}: exists and is not a folder")
-    for parent in out_dir.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise LfdkitError(f"--out {out_dir}: {parent} is a file, not a folder, so it cannot hold "
-                                  "the output folder")
-            break
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not _is_run_folder(out_dir):
-        raise LfdkitError(
-            f"--out {out_dir}: the folder holds files that are not an lfdkit run; "
-            "choose a new or empty folder (a previous run's folder is reused)"
-        )
-
-
-def _is_run_folder(out_dir: Path) -> bool:
-    return (out_dir / RUN_MARKER).is_file() or (out_dir / "report.json").is_file()
-
-
-def _previous_outputs(out_dir: Path) -> list[str]:
-    """What earlier runs wrote into ``out_dir``: the marker's list and the old report's artifacts."""
-    names: list[str] = ["report.json"]
-    for file, key in ((RUN_MARKER, "artifacts"), ("report.json", "artifacts")):
-        try:
-            listed = json.loads((out_dir / file).read_text(encoding="utf-8")).get(key, [])
-        except (OSError, ValueError, AttributeError):
-            continue
-        names += [n for n in listed if isinstance(n, str)] if isinstance(listed, list) else []
-    return list(dict.fromkeys(names))
-
-
-def _prepare_out(ctx: RunContext) -> None:
-    """Create or reuse the output folder: mark it, then remove the previous run's outputs."""
-    out_dir = ctx.out_dir
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        old = _previous_outputs(out_dir) if _is_run_folder(out_dir) else []
-        ctx.out_ready = True
-        _write_marker(ctx, extra=old)  # the folder is marked before anything is removed or written
-        root = out_dir.resolve()
-        for name in old:
-            path = (out_dir / name.rstrip("/")).resolve()
-            if path == root or root not in path.parents:
-                continue  # not inside the folder: never lfdkit's to remove
-            if path.is_dir() and not path.is_symlink():
-                shutil.rmtree(path)
-            elif path.exists() or path.is_symlink():
-                path.unlink()
-        _write_marker(ctx)
-    except OSError as exc:
-        raise LfdkitError(f"--out {out_dir}: cannot prepare the output folder: {exc}") from None
-
-
-def _write_marker(ctx: RunContext, extra: list[str] | tuple[str, ...] = ()) -> None:
-    if not ctx.out_ready:
-        return
-    marker = {"lfdkit_version": __version__, "task": ctx.task.name,
-              "artifacts": list(dict.fromkeys([*extra, *ctx.artifacts]))}
-    (ctx.out_dir / RUN_MARKER).write_text(json.dumps(marker, indent=2) + "\n", encoding="utf-8")
+def _prepare_out(ctx: RunContext, folder: RunFolder) -> None:
+    """Create or reuse the output folder once the demonstrations are checked: lock and mark it,
+    remove the previous run's recorded outputs (:meth:`RunFolder.prepare`). From here on
+    ``ctx.artifacts`` is the folder's list, so that names a backend appends to it are recorded
+    when the run ends."""
+    folder.prepare()
+    ctx.folder = folder
+    ctx.artifacts = folder.artifacts
 
 
 def _acquire(ctx: RunContext) -> None:
@@ -259,28 +308,35 @@ def _acquire(ctx: RunContext) -> None:
             raise DataError(f"demonstrations ({spec.type}): no demonstrations were loaded")
         for d in data:
             d.validate()
-        needed = ctx.schema.column_names() + list(ctx.task.outputs)
-        for d in data:
-            for name in needed:
-                if name not in ("t", "phase") and name not in d.channels and name not in d.attrs:
-                    raise DataError(
-                        f"demonstration {d.name!r} has no channel or attribute {name!r} named in the task's "
-                        f"inputs/outputs (channels: {', '.join(sorted(d.channels))}; "
-                        f"attrs: {', '.join(sorted(d.attrs)) or '-'})"
-                    )
+        data = with_tangent_units(data, ctx.task.orientation_outputs)
+        recorded = recorded_outputs(ctx.task.outputs, ctx.task.orientation_outputs)  # quaternions, not tangents
+        lacking = [(d, ctx.schema.missing_columns(d, recorded)) for d in data]
+        lacking = [(d, problems) for d, problems in lacking if problems]
+        if lacking:
+            d, problems = lacking[0]
+            others = f"; {len(lacking) - 1} more demonstration(s) lack columns too" if len(lacking) > 1 else ""
+            raise DataError(
+                f"demonstration {d.name!r} lacks the channels or attributes of the task's {'; '.join(problems)} "
+                f"(channels: {', '.join(sorted(d.channels))}; attrs: {', '.join(sorted(d.attrs)) or '-'}){others}"
+            )
         ctx.dataset = data
         ctx.progress.note(f"{len(data)} demonstrations, {data.n_samples} samples")
 
 
 def _align(ctx: RunContext) -> None:
+    """Align the demonstrations learnt from (not the held-out ones); evaluation protocols refit
+    the alignment on each fold's training part (:meth:`RunContext.align`)."""
+    ctx.raw = ctx.dataset
     if ctx.task.align is None:
         return
     with ctx.progress.stage("align", f"'{ctx.task.align.type}'"):
-        aligner = ctx.task.align.build()
         ctx.cache["unaligned"] = ctx.dataset
-        with component_errors(f"align ({ctx.task.align.type})"):
-            aligned = ctx.call(aligner.align, demos=list(ctx.dataset), channels=list(ctx.task.outputs))
-        ctx.dataset = aligned if isinstance(aligned, Dataset) else Dataset(aligned)
+        ctx.dataset, ctx.alignment = ctx.align(ctx.dataset)
+        info = ctx.alignment.info() if hasattr(ctx.alignment, "info") else {}
+        ctx.details["alignment"] = {"type": ctx.task.align.type, "fitted_on": "the demonstrations learnt from",
+                                    **_jsonable(info)}
+        if info.get("reference") is not None:
+            ctx.progress.note(f"reference: {info['reference']}")
 
 
 def _split_holdout(ctx: RunContext) -> None:
@@ -302,17 +358,23 @@ def _split_holdout(ctx: RunContext) -> None:
 def _learn(ctx: RunContext) -> None:
     with ctx.progress.stage("learn", f"policy '{ctx.task.policy.type}'"):
         ctx.policy = ctx.fit_policy(ctx.dataset)
+        frame = getattr(ctx.policy, "orientation_frame", None)
+        if frame is not None:  # the demonstrations learnt from, with the tangent channels it learnt (plots)
+            ctx.dataset = frame.apply(ctx.dataset)
         info = getattr(ctx.policy, "fit_info", None)
         if info:
             ctx.details["fit"] = _jsonable(info)
-        ctx.add_artifact("policy/")
-        save_policy(ctx.policy, ctx.out_dir / "policy")
+        with ctx.output_dir("policy") as path:  # moved into place once complete
+            save_policy(ctx.policy, path)
+            if frame is not None:
+                frame.save(path)  # policy/orientation.json (docs/orientation.md)
 
 
 def _adapt(ctx: RunContext) -> None:
     if not ctx.task.adapt:
         return
     with ctx.progress.stage("adapt", f"{len(ctx.task.adapt)} operator(s)"):
+        ctx.cache["learnt_policy"] = ctx.policy  # the plots draw it beside the adapted one
         for spec in ctx.task.adapt:
             op = spec.build()
             with component_errors(f"adapt ({spec.type})"):
@@ -320,9 +382,8 @@ def _adapt(ctx: RunContext) -> None:
         # the policy that execute/evaluate use; OUT/policy/ stays the learnt one
         ctx.details["adapt"] = {"operators": [spec.type for spec in ctx.task.adapt]}
         if hasattr(ctx.policy, "save"):
-            ctx.add_artifact("policy_adapted/")
-            with component_errors("adapt (saving the adapted policy)"):
-                save_policy(ctx.policy, ctx.out_dir / "policy_adapted")
+            with component_errors("adapt (saving the adapted policy)"), ctx.output_dir("policy_adapted") as path:
+                save_policy(ctx.policy, path)
             ctx.details["adapt"]["policy"] = "policy_adapted/"
             ctx.progress.note("adapted policy saved to policy_adapted/")
         else:
@@ -363,6 +424,7 @@ def _report(ctx: RunContext) -> dict[str, Any]:
             "seed": ctx.seed,
             "inputs": ctx.input_names,
             "outputs": list(ctx.task.outputs),
+            "units": _units(ctx),
             "n_demonstrations": len(ctx.dataset),
             "n_holdout": len(ctx.holdout) if ctx.holdout is not None else 0,
             "metrics": _jsonable(ctx.metrics),
@@ -371,9 +433,24 @@ def _report(ctx: RunContext) -> dict[str, Any]:
             "artifacts": sorted(set(ctx.artifacts)),
         }
     report["timings_s"] = {k: round(v, 4) for k, v in ctx.progress.timings.items()}
-    path = ctx.out_dir / "report.json"
-    path.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    data = (json.dumps(report, indent=2, allow_nan=False) + "\n").encode("utf-8")
+    if ctx.folder is None:
+        raise LfdkitError("report: the output folder is not prepared")
+    ctx.folder.write_report(data)  # last, atomically: report.json exists only after a successful run
     return report
+
+
+def _units(ctx: RunContext) -> dict[str, str]:
+    """Input, output and ``t`` name -> the unit every demonstration that gives one agrees on
+    (``Demonstration.units``; names without a unit, or with disagreeing ones, are left out):
+    ``lfdkit plot`` labels its axes with them."""
+    demos = [*(ctx.raw if ctx.raw is not None else ctx.dataset or []), *(ctx.holdout or [])]
+    units: dict[str, str] = {}
+    for name in [*ctx.input_names, *ctx.task.outputs, "t"]:
+        given = {d.units[name] for d in demos if d.units.get(name)}
+        if len(given) == 1:
+            units[name] = given.pop()
+    return units
 
 
 def _jsonable(value: Any) -> Any:

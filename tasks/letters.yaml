@@ -15,18 +15,22 @@
 # Alignment: as in the thesis ("the dataset, after aligning temporally the trajectories"), every
 # demonstration is warped by DTW on its task completion index (the fraction of its path length
 # travelled, which does not depend on the letter or the size) onto the demonstration of median
-# duration, 200 phases each; test demonstrations are aligned the same way.
+# duration, 200 phases each. The alignment is fitted on the training demonstrations of each split
+# only (its reference is in report.json, details.folds.*.reference); test demonstrations take no
+# part in it and are scored at their own phase (evaluate.test_alignment: own_phase, the default).
 #
-# Evaluation: 50/50 random split (10 test demonstrations per size), R2 on every sample of the
-# test demonstrations, for {product, sum, ANOVA} x {SE, Matern 5/2} on the phase (Table 6.2);
+# Evaluation: 50/50 random split (10 test demonstrations per size), R2 on every recorded sample
+# of the test demonstrations (per output too: x, y in mm), for {product, sum, ANOVA} x
+# {SE, Matern 5/2} on the phase (Table 6.2);
 # k_Z is the cosine kernel (6.68) on the sizes warped to [0, 1] and k_K compound symmetry (6.69).
 # The task's own policy is ANOVA + Matern 5/2; the variants are the other five designs, and
 # ANOVA with a learnt weight per interaction order (order_variances, additive GPs), which can
 # reach the product as a limit.
-# Named splits refit the task's policy: interpolation (train sizes 3, 5; test size 4) and
-# extrapolation (train sizes 5, 6; test size 4), thesis figure 6.34 b-c.
-# Measured (seed 0) in docs/kernels.md. 11 fits with 4 restarts each: about 7 min on 2 cores; on a
-# busy machine run it with OMP_NUM_THREADS=1 (torch's 2 threads were ~80x slower under contention).
+# Named splits refit the task's policy and every variant: interpolation (train sizes 3, 5; test
+# size 4) and extrapolation (train sizes 5, 6; test size 4), thesis figure 6.34 b-c.
+# Measured (seed 0) in docs/kernels.md. 25 fits with 4 restarts each (the final policy, then 8 designs
+# x 3 splits): about 30 min on 2 shared cores; on a busy machine run it with OMP_NUM_THREADS=1
+# (torch's 2 threads were ~80x slower under contention).
 name: letters
 description: learning to write, letters x sizes, product / sum / ANOVA kernels (thesis 6.6.2)
 seed: 0

@@ -26,8 +26,8 @@ policy:
     type: product
     kernels:
       - {type: matern, nu: 2.5, lengthscale: 0.2, active_dims: [phase]}
-      # the goal kernel's variance is fixed: in a product only one overall scale is identifiable
-      - {type: se, lengthscale: [0.3, 0.3], variance: 1.0, fixed: [variance], active_dims: [goal_x, goal_y]}
+      # a product learns one overall scale (scales: one, the default): the goal kernel's variance stays 1
+      - {type: se, lengthscale: [0.3, 0.3], active_dims: [goal_x, goal_y]}
   noise: 0.001
   restarts: 2
 evaluate:

@@ -114,3 +114,33 @@ def test_student_t_metrics_match_scipy(data):
     assert M.coverage95_student_t(y, mu, var, dof) == pytest.approx(np.mean((y >= lo) & (y <= hi)))
     with pytest.raises(NumericalError, match="> 2"):
         M.nlpd_student_t(y, mu, var, 2.0)
+
+
+@pytest.mark.parametrize("k", [1e-300, 1e-160, 1e-16, 1e150])
+def test_r2_and_rmse_do_not_depend_on_the_units(data, k):
+    """Issue 12: at 1e-300 the squares underflowed, SSE = SST = 0 scored r2 = 1.0 and rmse 0 for
+    predictions that were far off."""
+    y, mu, _ = data
+    assert M.r2(k * y, k * mu) == pytest.approx(M.r2(y, mu), abs=1e-12)
+    np.testing.assert_allclose(M.r2_per_output(k * y, k * mu), M.r2_per_output(y, mu), atol=1e-12)
+    assert M.rmse(k * y, k * mu) == pytest.approx(k * M.rmse(y, mu), rel=1e-12)
+    np.testing.assert_allclose(M.rmse_per_output(k * y, k * mu), k * M.rmse_per_output(y, mu), rtol=1e-12)
+
+
+def test_a_tiny_bad_prediction_is_not_a_perfect_fit():
+    y = np.linspace(1.0, 2.0, 10) * 1e-300
+    assert M.r2(y, np.zeros(10)) < 0 and M.rmse(y, np.zeros(10)) > 1e-300
+    assert M.r2(np.full(4, 1e-300), np.zeros(4)) == 0.0  # a constant output, not predicted
+
+
+def test_metric_units_per_output_and_of_aggregates() -> None:
+    assert M.metric_unit("rmse", "m") == "m" and M.metric_unit("mse", "rad") == "rad^2"
+    assert M.metric_unit("mspe", "mm") == "mm^2" and M.metric_unit("r2", "m") == "1"
+    assert M.metric_unit("coverage95", None) == "1" and M.metric_unit("rmse", None) is None
+    assert M.metric_unit("nlpd", "m") == "nats (density per m)"
+    assert M.aggregate_unit("rmse", {"x": "m", "y": "m"}) == "m"
+    assert M.aggregate_unit("r2", {"x": "m", "theta": "rad"}) == "1"  # dimensionless either way
+    assert M.aggregate_unit("rmse", {"x": "m", "theta": "rad"}) == \
+        "mixed: x: m, theta: rad (mean over outputs of different units)"
+    assert M.aggregate_unit("mse", {"x": "m", "theta": None}).startswith("mixed: x: m^2, theta: unknown")
+    assert M.aggregate_unit("rmse", {"x": None}) == "unknown (the outputs have no units)"

@@ -1,5 +1,6 @@
 """What every adapted policy (via-points, products) shares: it is fitted by construction,
-``policy(Xs)`` is its mean, and its predictive has no task/latent split left."""
+``policy(Xs)`` is its mean, and its predictive is split into a smooth part (``latent_*``) and a
+white part (``noise_var`` = ``white_var``) only: the latent/task split no longer applies."""
 
 from __future__ import annotations
 
@@ -24,9 +25,18 @@ class AdaptedPolicy:
         return self.predict(Xs).mean
 
     @staticmethod
-    def _prediction(mean: np.ndarray, var: np.ndarray, cov: np.ndarray | None) -> Prediction:
-        """The adapted predictive ``(n, m)`` mean / variance, ``(m, n, n)`` covariance or None:
-        after adaptation the split into latent and task uncertainty no longer applies, so the
-        latent parts repeat the totals and the noise parts are zero."""
-        return Prediction(mean=mean, var=var, latent_var=var.copy(), noise_var=np.zeros_like(var),
-                          cov=cov, latent_cov=None if cov is None else cov.copy())
+    def _prediction(mean: np.ndarray, var: np.ndarray, cov: np.ndarray | None,
+                    white_var: np.ndarray | None = None) -> Prediction:
+        """The adapted predictive from its ``(n, m)`` mean and smooth variance ``var``, ``(m, n, n)``
+        smooth covariance or None, and the ``(n, m)`` white variance kept from the policy it
+        adapts (None: none; see :mod:`lfdkit.adaptation.via_points`). The latent parts hold the
+        smooth part (after adaptation it mixes the latent function and any correlated task
+        noise), ``noise_var`` and ``white_var`` the white part; ``var``/``cov`` are their sums."""
+        white = np.zeros_like(var) if white_var is None else np.asarray(white_var, dtype=np.float64)
+        total_cov = None
+        if cov is not None:
+            total_cov = cov.copy()
+            idx = np.arange(cov.shape[1])
+            total_cov[:, idx, idx] += white.T
+        return Prediction(mean=mean, var=var + white, latent_var=var.copy(), noise_var=white.copy(),
+                          cov=total_cov, latent_cov=None if cov is None else cov.copy(), white_var=white.copy())

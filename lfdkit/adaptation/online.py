@@ -8,8 +8,10 @@ outputs. The demonstrations-only policy is the policy as learnt; the adaptive po
 is conditioned on the truth at every phase sample already passed.
 
 The policy's joint predictive over the phase grid is computed once; each step is then a Gaussian
-conditioning on the observed prefix (:func:`lfdkit.adaptation.gaussian.condition`), identical to
-applying :class:`~lfdkit.adaptation.via_points.ViaPoints` with a white correlation.
+conditioning on the observed prefix (:func:`lfdkit.adaptation.gaussian.condition`). The observed
+motion is a sample of the policy's output, white noise included, so the full predictive ``y`` is
+conditioned (:class:`~lfdkit.adaptation.via_points.ViaPoints` conditions only the smooth part: the
+two agree where the policy has no white part).
 """
 
 from __future__ import annotations
@@ -48,11 +50,13 @@ def online_adaptation_mspe(policy: Any, phase: np.ndarray, truth: np.ndarray, st
     Returns:
         dict with ``phase`` (T,); ``mspe_prior`` (T,) demonstrations-only MSPE per sample;
         ``mspe_adaptive`` (T,) MSPE of each sample as predicted online at the last step before it
-        (the prior before the first step); ``steps`` (S,) the ks; ``mspe_rest_prior`` and
+        (the prior before the first step); ``mspe_prior_outputs``, ``mspe_adaptive_outputs``
+        (T, m) the same per output (each in its output's units squared; the (T,) ones average them); ``steps`` (S,) the ks; ``mspe_rest_prior`` and
         ``mspe_rest_adaptive`` (S,) mean MSPE of the remaining samples at each step;
         ``final_prior``, ``final_adaptive`` (means of the per-sample MSPEs over the final part)
         and ``ratio = final_prior / final_adaptive``; ``prior_mean``, ``prior_sd`` (T, m);
-        ``snapshots``: list of ``{"k", "mean" (T, m), "sd" (T, m)}``.
+        ``snapshots``: list of ``{"k", "mean" (T, m), "sd" (T, m), "observed" (K,)}`` (``observed``:
+        the indices of the samples that step conditions on).
     """
     X = np.asarray(phase, dtype=np.float64)
     X = X[:, None] if X.ndim == 1 else X
@@ -67,8 +71,10 @@ def online_adaptation_mspe(policy: Any, phase: np.ndarray, truth: np.ndarray, st
     joint = policy.predict(X, full_cov=True)
     mean0, cov0 = joint.mean, joint.cov
     var0 = np.stack([np.clip(np.diag(cov0[j]), 0.0, None) for j in range(m)], axis=1)
-    mspe_prior = np.mean((mean0 - Y) ** 2 + var0, axis=1)
+    prior_outputs = (mean0 - Y) ** 2 + var0  # (T, m), each output in its own units squared
+    mspe_prior = np.mean(prior_outputs, axis=1)
     mspe_adaptive = mspe_prior.copy()
+    adaptive_outputs = prior_outputs.copy()
     steps = np.arange(step, T, step)
     rest_prior = np.empty(steps.size)
     rest_adaptive = np.empty(steps.size)
@@ -83,12 +89,14 @@ def online_adaptation_mspe(policy: Any, phase: np.ndarray, truth: np.ndarray, st
             mj, Cj = condition(mean0[:, j], cov0[j], obs, Y[obs, j], np.full(obs.size, float(variance)))
             mu[:, j] = mj
             var[:, j] = np.clip(np.diag(Cj), 0.0, None)
-        pointwise = np.mean((mu - Y) ** 2 + var, axis=1)
+        pointwise_outputs = (mu - Y) ** 2 + var
+        pointwise = np.mean(pointwise_outputs, axis=1)
         rest_prior[s] = float(np.mean(mspe_prior[k:]))
         rest_adaptive[s] = float(np.mean(pointwise[k:]))
         mspe_adaptive[k:k + step] = pointwise[k:k + step]
+        adaptive_outputs[k:k + step] = pointwise_outputs[k:k + step]
         if s in keep:
-            snaps.append({"k": int(k), "mean": mu, "sd": np.sqrt(var)})
+            snaps.append({"k": int(k), "mean": mu, "sd": np.sqrt(var), "observed": obs})
     start = int(np.floor(T * (1.0 - final_fraction)))
     final_prior = float(np.mean(mspe_prior[start:]))
     final_adaptive = float(np.mean(mspe_adaptive[start:]))
@@ -96,6 +104,8 @@ def online_adaptation_mspe(policy: Any, phase: np.ndarray, truth: np.ndarray, st
         "phase": X[:, 0].copy(),
         "mspe_prior": mspe_prior,
         "mspe_adaptive": mspe_adaptive,
+        "mspe_prior_outputs": prior_outputs,
+        "mspe_adaptive_outputs": adaptive_outputs,
         "steps": steps,
         "mspe_rest_prior": rest_prior,
         "mspe_rest_adaptive": rest_adaptive,

@@ -24,6 +24,12 @@ common phase, identical across demonstrations (which the replication path of the
 carried by ``t`` rather than stored as a channel. Each aligned demonstration also gets a channel
 ``"source_time"`` (s): the time in the original recording mapped to each phase sample, and attrs
 ``aligned_to`` (the reference name).
+
+Held-out demonstrations (:meth:`DTWAligner.fit`, :class:`DTWAlignment`): an alignment is fitted
+on training demonstrations only; a new demonstration is then never warped as a whole onto the
+reference (that would use its future), but it can be given a *causal* phase estimate
+(:meth:`DTWAlignment.causal_phase`): open-end DTW of the samples observed so far onto the
+reference, as a robot could compute it online.
 """
 
 from __future__ import annotations
@@ -61,6 +67,111 @@ class AlignmentResult:
     warps: list[np.ndarray]
     distances: np.ndarray
     paths: list[np.ndarray]
+
+
+@dataclass(frozen=True)
+class DTWAlignment:
+    """A DTW alignment fitted on training demonstrations (:meth:`DTWAligner.fit`).
+
+    Attributes:
+        result: the alignment of the training demonstrations (:class:`AlignmentResult`).
+        reference_name: name of the reference demonstration (one of the training ones).
+        sequence: the reference's DTW sequence: ``(n_ref,)`` TCI or ``(n_ref, d)`` channels.
+        reference_t: ``(n_ref,)`` the reference's sample times (s).
+        reference_phase: ``(n_ref,)`` its phase in ``[0, 1]``, the common phase of the aligned demos.
+        channels: the channels the distance compares.
+        distance: ``"euclidean"`` or ``"tci"``.
+        path_length: the reference's total path length in ``channels`` (channel units), the
+            normaliser of a new demonstration's causal TCI.
+    """
+
+    result: AlignmentResult
+    reference_name: str
+    sequence: np.ndarray
+    reference_t: np.ndarray
+    reference_phase: np.ndarray
+    channels: list[str]
+    distance: str
+    path_length: float
+
+    @property
+    def demos(self) -> list[Demonstration]:
+        """The aligned training demonstrations."""
+        return self.result.demos
+
+    @property
+    def reference(self) -> str:
+        """Name of the reference demonstration."""
+        return self.reference_name
+
+    def info(self) -> dict[str, object]:
+        """What report.json records of this alignment."""
+        return {"reference": self.reference_name, "distance": self.distance, "channels": list(self.channels)}
+
+    def prefix_phase(self, demo: Demonstration, template: tuple[np.ndarray, np.ndarray] | None = None
+                     ) -> np.ndarray:
+        """``(T,)`` open-end DTW phase of every prefix of ``demo``: entry ``k`` is the phase best
+        matched by samples ``0..k`` (Tormene et al. 2009, open-end DTW).
+
+        The prefix ``q[0..k]`` is compared with every prefix ``r[0..i]`` of the reference
+        sequence; with the cumulative matrix ``gamma`` (6.60) of (reference, demo), ``gamma[i, k]``
+        is that DTW distance, so the estimate is ``phase[argmin_i gamma[i, k]]`` (ties: the
+        earliest), made non-decreasing. Column ``k`` of ``gamma`` depends on samples ``0..k`` only.
+
+        Args:
+            demo: the new demonstration (its ``channels``).
+            template: optional ``(phase (S,), Y (S, len(channels)))``, a trajectory on the common
+                phase to match onto instead of the reference demonstration (e.g. a policy's mean
+                for the new demonstration's task variables).
+
+        With ``distance="tci"`` the prefix's TCI is its path length so far divided by the total
+        path length of the reference (or template): the new demonstration's own total is not
+        known until it ends. No Sakoe-Chiba band is used here: its shape depends on the new
+        demonstration's length.
+        """
+        try:
+            Y = np.column_stack([demo.column(c) for c in self.channels])
+        except DataError as exc:
+            raise DataError(f"align.channels: {exc}") from None
+        if template is None:
+            phase, ref, length = self.reference_phase, self.sequence, self.path_length
+        else:
+            phase = np.asarray(template[0], dtype=np.float64)
+            R = np.asarray(template[1], dtype=np.float64).reshape(len(phase), -1)
+            length = float(np.sum(np.linalg.norm(np.diff(R, axis=0), axis=1)))
+            ref = R if self.distance != "tci" else None
+        if self.distance == "tci":
+            if not length > 0:
+                raise DataError(f"align: the reference of the causal phase does not move in {self.channels}, "
+                                "so it has no task completion index")
+            if ref is None:
+                ref = task_completion_index(R)
+            steps = np.linalg.norm(np.diff(Y, axis=0), axis=1)
+            q: np.ndarray = np.concatenate([[0.0], np.cumsum(steps)]) / length
+        else:
+            q = Y
+        gamma = cumulative_cost(ref, q)
+        best = np.argmin(gamma, axis=0)
+        return np.maximum.accumulate(phase[best])
+
+    def causal_phase(self, demo: Demonstration, template: tuple[np.ndarray, np.ndarray] | None = None
+                     ) -> np.ndarray:
+        """``(T,)`` phase of each sample of ``demo`` on the common phase, estimated without the
+        sample itself or any later one.
+
+        Sample 0 is at phase 0 (DTW's boundary condition); sample ``k >= 1`` is at the
+        :meth:`prefix_phase` of samples ``0..k-1`` (onto ``template`` if given) advanced at the
+        reference's speed by the time elapsed since sample ``k - 1``:
+        ``s_k = min(1, s_{k-1}^pre + (t_k - t_{k-1}) / duration_ref)``, made non-decreasing. A
+        policy evaluated at ``s_k`` therefore predicts sample ``k`` from what a robot had observed
+        before it.
+        """
+        pre = self.prefix_phase(demo, template)
+        duration = float(self.reference_t[-1] - self.reference_t[0])
+        s = np.empty(len(demo))
+        s[0] = 0.0
+        s[1:] = np.minimum(1.0, pre[:-1] + np.diff(demo.t) / duration)
+        return np.maximum.accumulate(s)
 
 
 class DTWAligner:
@@ -120,12 +231,20 @@ class DTWAligner:
             raise DataError(f"align.distance 'tci': demonstration {demo.name!r} does not move in the channels "
                             f"{list(channels)} (zero path length), so it has no task completion index") from None
 
-    def align_with_info(self, demos: Sequence[Demonstration],
-                        channels: Sequence[str] | None = None) -> AlignmentResult:
-        """Like :meth:`align`, also returning the reference, warps, distances and paths."""
+    def fit(self, demos: Sequence[Demonstration], channels: Sequence[str] | None = None) -> DTWAlignment:
+        """Align ``demos`` (the training demonstrations only) and keep what is needed to place a
+        new demonstration on their common phase (:meth:`DTWAlignment.causal_phase`)."""
         demos = list(demos)
-        if not demos:
-            raise DataError("align: no demonstrations given")
+        result = self.align_with_info(demos, channels)
+        channels = self._channels(demos, channels)
+        ref = demos[result.reference]
+        Y = np.column_stack([ref.column(c) for c in channels])
+        length = float(np.sum(np.linalg.norm(np.diff(Y, axis=0), axis=1)))
+        return DTWAlignment(result=result, reference_name=ref.name, sequence=self.sequence(ref, channels),
+                            reference_t=ref.t.copy(), reference_phase=ref.phase.copy(), channels=channels,
+                            distance=self.distance, path_length=length)
+
+    def _channels(self, demos: list[Demonstration], channels: Sequence[str] | None) -> list[str]:
         if self.channels is not None:
             channels = self.channels
         elif channels is None:
@@ -134,6 +253,15 @@ class DTWAligner:
         channels = list(channels)
         if not channels:
             raise DataError("align: no channels given for the DTW distance")
+        return channels
+
+    def align_with_info(self, demos: Sequence[Demonstration],
+                        channels: Sequence[str] | None = None) -> AlignmentResult:
+        """Like :meth:`align`, also returning the reference, warps, distances and paths."""
+        demos = list(demos)
+        if not demos:
+            raise DataError("align: no demonstrations given")
+        channels = self._channels(demos, channels)
         seqs = [self.sequence(d, channels) for d in demos]
         ref = self._choose_reference(demos, seqs)
         t_ref = demos[ref].t

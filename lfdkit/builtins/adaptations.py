@@ -20,12 +20,43 @@ from lfdkit.spec.base import ComponentSpec
 from lfdkit.spec.types import FiniteFloat, PositiveFloat
 
 
+def spike_reasons(policy: Any, before: Any) -> list[str]:
+    """Why via-points applied after the adaptations ``before`` to the policy of spec ``policy``
+    can only move the queries at their own inputs (a one-sample spike), for ``lfdkit validate``:
+    a policy kernel that is white noise only (:func:`lfdkit.adaptation.via_points.white_only`),
+    or an earlier ``product`` with ``joint: false``, whose points are independent."""
+    from lfdkit.adaptation.via_points import white_only
+
+    reasons = []
+    kernels = [("kernel", policy.kernel)] if hasattr(policy, "kernel") else \
+        [(f"kernels[{q}]", k) for q, k in enumerate(getattr(policy, "kernels", None) or [])]
+    built = []
+    for where, spec in kernels:
+        try:
+            built.append((where, spec.build()))
+        except Exception:  # noqa: BLE001 - a kernel that does not build is reported by validation itself
+            return []
+    if built and all(white_only(k) for _, k in built):
+        where = ", ".join(f"policy.{w}" for w, _ in built)
+        reasons.append(f"the policy's kernel ({where}) is white noise only: nothing correlates one input with "
+                       f"another, so a via-point can only set the output at its own input (a one-sample "
+                       f"spike); use a smooth kernel (se, matern, ...) over the inputs it should move")
+    for i, spec in enumerate(before):
+        if getattr(spec, "type", None) == "product" and not getattr(spec, "joint", True):
+            reasons.append(f"it adapts the product of adapt[{i}], which has joint: false: that product's "
+                           f"points are independent, so a via-point can only set the output at its own "
+                           f"input (a one-sample spike); set joint: true there")
+    return reasons
+
+
 class ViaPointSpec(BaseModel):
-    """One via-point: ``input`` (a number or one per input dimension), ``output`` (one value per
+    """One via-point: ``input`` (a number or one per input column; a categorical input takes its
+    level name, e.g. ``[1.0, 0.25, right]``, or its level code), ``output`` (one value per
     output, ``null`` = unconstrained), optional ``variance`` (one, or one per output)."""
 
     model_config = ConfigDict(extra="forbid")
-    input: FiniteFloat | list[FiniteFloat]
+    input: FiniteFloat | str | list[FiniteFloat | str] = Field(
+        description="one value per input column: a number, or a level name of a categorical input (or its code)")
     output: list[FiniteFloat | None]
     variance: PositiveFloat | list[PositiveFloat] | None = None
 
@@ -93,12 +124,36 @@ class ViaPointsSpec(ComponentSpec):
                 problems.append((("points", 0, field), msg))
         return problems
 
+    def task_problems(self, task: Any) -> list[tuple[tuple[Any, ...], str]]:
+        """(location, message) for via-point inputs the task's inputs do not take: a level name
+        that is not one of a categorical input's levels, a name given for a real input, a code
+        out of range (checked for points whose width matches; :meth:`size_problems` reports the others)."""
+        from lfdkit.adaptation.via_points import row_problems
+        from lfdkit.inputs import InputSchema
+
+        schema = InputSchema.from_specs(task.inputs)
+        problems: list[tuple[tuple[Any, ...], str]] = []
+        for i, p in enumerate(self.points):
+            row = p.input if isinstance(p.input, list) else [p.input]
+            for k, msg in row_problems(schema, row):
+                loc = ("points", i, "input", k) if isinstance(p.input, list) else ("points", i, "input")
+                problems.append((loc, msg))
+        return problems
+
+    def task_warnings(self, task: Any, position: int) -> list[tuple[tuple[Any, ...], str]]:
+        """(location, message) where these via-points (``task.adapt[position]``) can only make a
+        one-sample spike instead of moving the policy (:func:`lfdkit.adaptation.via_points.spike_reasons`)."""
+        return [((), msg) for msg in spike_reasons(task.policy, task.adapt[:position])]
+
     def build(self) -> Any:
         from lfdkit.adaptation.via_points import ViaPoints
         from lfdkit.uncertainty.correlation import SECorrelation, WhiteCorrelation
 
         m = len(self.points[0].output)
-        X = np.array([np.atleast_1d(p.input) for p in self.points], dtype=np.float64)
+        rows = [p.input if isinstance(p.input, list) else [p.input] for p in self.points]
+        # level names are encoded with the policy's input schema when the operator is applied
+        X: Any = (rows if any(isinstance(x, str) for row in rows for x in row)
+                  else np.array(rows, dtype=np.float64))
         Y = np.array([[np.nan if v is None else v for v in p.output] for p in self.points], dtype=np.float64)
         V = np.array([np.broadcast_to(np.asarray(self.variance if p.variance is None else p.variance,
                                                  dtype=np.float64), (m,)) for p in self.points])

@@ -8,6 +8,7 @@ from pydantic import Field, field_validator
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import ComponentSpec
+from lfdkit.builtins.interfaces import MAX_RESAMPLE
 from lfdkit.spec.types import NonNegativeInt, PositiveInt
 
 
@@ -36,7 +37,7 @@ class DTWSpec(ComponentSpec):
         "medoid", description="reference demonstration: medoid, median_duration or an index")
     channels: list[str] | None = Field(None, description="channels for the distance (default: the outputs)")
     window: NonNegativeInt = Field(0, description="Sakoe-Chiba band in samples; 0 means no band")
-    n_samples: PositiveInt | None = Field(None, description="evenly spaced phases to resample onto")
+    n_samples: PositiveInt | None = Field(None, le=MAX_RESAMPLE, description="evenly spaced phases to resample onto")
 
     @field_validator("n_samples")
     @classmethod

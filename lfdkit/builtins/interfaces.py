@@ -102,15 +102,19 @@ class FilesSpec(_InterfaceSpec):
     One file per demonstration; its name is the ``name`` metadata or the file name.
 
     Fields:
-        paths: glob patterns (``**`` allowed), relative to the task file's folder; each must
-            match at least one file; files are read pattern by pattern in sorted order.
+        paths: glob patterns (``**`` allowed), relative to the task file's folder and staying
+            inside it (no ``..``; absolute patterns may point anywhere); each must match at least
+            one file and may look at no more than 100000 files and folders; files are read
+            pattern by pattern in sorted order.
         format: ``auto`` (by suffix, default), ``npz`` or ``csv``.
         subsample: keep every k-th sample (default 1).
         resample: instead of ``subsample``, this many evenly spaced samples in time (default none).
     """
 
     type: Literal["files"] = "files"
-    paths: list[str] = Field(min_length=1, description="glob patterns relative to the task file's folder")
+    paths: list[str] = Field(min_length=1, description="glob patterns relative to the task file's folder "
+                             "(no '..'; absolute patterns may point anywhere; at most 100000 files and "
+                             "folders looked at per pattern)")
     format: Literal["auto", "npz", "csv"] = Field("auto", description="file format; auto chooses by suffix")
     subsample: PositiveInt = Field(1, description="keep every k-th sample")
     resample: PositiveInt | None = Field(
@@ -119,8 +123,14 @@ class FilesSpec(_InterfaceSpec):
     @field_validator("paths")
     @classmethod
     def _non_empty(cls, paths: list[str]) -> list[str]:
+        from lfdkit.data.globs import pattern_problem
+
         if any(not p.strip() for p in paths):
             raise ValueError("empty path pattern")
+        for p in paths:
+            problem = pattern_problem(p)
+            if problem is not None:
+                raise ValueError(f"{p!r}: {problem}")
         return paths
 
     @field_validator("resample")
@@ -170,7 +180,7 @@ class SyntheticDoorSpec(_InterfaceSpec):
     target_angle_deg: PositiveFloat = Field(80.0, lt=180, description="final door angle, degrees")
     angle_jitter_deg: NonNegativeFloat = Field(3.0, description="std. dev. of the final angle, degrees")
     radius_jitter: NonNegativeFloat = Field(0.005, description="std. dev. of the effective radius, m")
-    samples: PositiveInt = Field(200, ge=2, description="samples per demonstration")
+    samples: PositiveInt = Field(200, ge=2, le=MAX_RESAMPLE, description="samples per demonstration")
     duration: PositiveFloat = Field(4.0, description="nominal motion duration, s")
     duration_jitter: NonNegativeFloat = Field(0.15, description="std. dev. of the log duration")
     warp: NonNegativeFloat = Field(0.4, description="std. dev. of the log speed of the time warp")

@@ -245,7 +245,10 @@ class SumSpec(_CombinationSpec):
 
 
 class ProductSpec(_CombinationSpec):
-    """Product of kernels, thesis (3.51); each child may see its own ``active_dims``."""
+    """Product of kernels, thesis (3.51); each child may see its own ``active_dims``. A product
+    depends on the product of its factors' scales (variances) only, so by default
+    (``scales: one``) one factor's scale is learnt (the first with several scale parameters,
+    such as compound symmetry, else the first) and the others' are fixed at their values."""
 
     type: Literal["product"] = "product"
     contract_example: ClassVar[dict[str, Any]] = {
@@ -253,10 +256,14 @@ class ProductSpec(_CombinationSpec):
         "kernels": [{"type": "se", "active_dims": [0]}, {"type": "periodic", "active_dims": [1]}],
     }
 
+    scales: Literal["one", "all"] = Field(
+        "one", description="one: only one factor's scale (variance) is learnt, the others are fixed at their "
+        "values, since a product depends on the product of the scales alone; all: every factor's as given")
+
     def build(self) -> Any:
         from lfdkit.gp.kernels.combination import Product
 
-        return Product([k.build() for k in self.kernels], active_dims=self.active_dims)
+        return Product([k.build() for k in self.kernels], active_dims=self.active_dims, scales=self.scales)
 
 
 @hookimpl

@@ -9,15 +9,15 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import Component, ComponentSpec
-from lfdkit.spec.types import NonNegativeInt, PositiveFloat, PositiveInt
+from lfdkit.spec.types import MAX_ITER, MAX_RESTARTS, NonNegativeInt, PositiveFloat, PositiveInt
 
 # Settings of the GP policy specs (here and in lfdkit.builtins.multioutput): the same name, type
 # and description in each; the defaults are given per spec.
 Optimize = Annotated[bool, Field(description="fit hyperparameters by maximising the log marginal likelihood")]
-Restarts = Annotated[NonNegativeInt, Field(description="extra random restarts of the optimiser")]
+Restarts = Annotated[NonNegativeInt, Field(le=MAX_RESTARTS, description="extra random restarts of the optimiser")]
 NormalizeY = Annotated[bool, Field(description="standardise each output before fitting")]
 Replication = Annotated[Literal["auto", "off"], Field(description="exploit replicated inputs (thesis 6.5)")]
-MaxIter = Annotated[PositiveInt, Field(description="L-BFGS-B iterations per start")]
+MaxIter = Annotated[PositiveInt, Field(le=MAX_ITER, description="L-BFGS-B iterations per start")]
 Seed = Annotated[NonNegativeInt, Field(description="seed of the random restarts")]
 
 

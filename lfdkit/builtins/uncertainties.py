@@ -14,7 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from lfdkit import hookimpl
 from lfdkit.spec.base import Component, ComponentSpec
-from lfdkit.spec.types import NonNegativeInt, PositiveFloat, PositiveInt
+from lfdkit.spec.types import MAX_REFITS, MAX_RESTARTS, NonNegativeInt, PositiveFloat, PositiveInt
 
 
 class HomoscedasticSpec(ComponentSpec):
@@ -61,7 +61,8 @@ class HeteroscedasticSpec(ComponentSpec):
         tol_cov: ...and the RMS relative change of the predictive standard deviation below this.
         bias_correction: average the squared residuals over replicates and remove the bias of the
             log of a variance estimate (default); false: the textbook estimate (6.54).
-        predictive: ``student_t`` (accounts for sigma_r being estimated from few demonstrations)
+        predictive: ``student_t`` (accounts for sigma_r being estimated from few demonstrations;
+            falls back to the Gaussian without replicated inputs, see ``fit_info["predictive"]``)
             or ``gaussian`` (6.41).
         dof: fix the Student-t degrees of freedom (default: from the log-variance uncertainty).
         nugget: fixed white noise variance added to the task uncertainty with the white correlation
@@ -73,14 +74,14 @@ class HeteroscedasticSpec(ComponentSpec):
     type: Literal["heteroscedastic"] = "heteroscedastic"
     correlation: Correlation = Field(default_factory=WhiteCorrelationSpec, description="noise correlation c(x, x')")
     kernel: Component("kernel") | None = Field(None, description="kernel of the log-variance GP")  # type: ignore[valid-type]
-    max_iter: PositiveInt = Field(10, description="maximum iterations of Algorithm 4")
+    max_iter: PositiveInt = Field(10, le=MAX_REFITS, description="maximum iterations of Algorithm 4")
     tol_mean: PositiveFloat = Field(1e-3, description="tolerance on the change of the mean")
     tol_cov: PositiveFloat = Field(1e-2, description="tolerance on the change of the predictive sd")
     bias_correction: bool = Field(True, description="replicate-averaged, bias-corrected log-variance")
     predictive: Literal["student_t", "gaussian"] = Field("student_t", description="predictive distribution")
     dof: PositiveFloat | None = Field(None, description="fixed Student-t degrees of freedom")
     nugget: PositiveFloat = Field(1e-6, description="fixed white noise variance, white correlation (standardised units)")
-    z_restarts: NonNegativeInt = Field(1, description="optimiser restarts of the log-variance GP")
+    z_restarts: NonNegativeInt = Field(1, le=MAX_RESTARTS, description="optimiser restarts of the log-variance GP")
 
     def build(self) -> Any:
         from lfdkit.uncertainty.correlation import SECorrelation, WhiteCorrelation

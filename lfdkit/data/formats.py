@@ -5,7 +5,8 @@ One file holds one demonstration; the format is documented in ``docs/data-format
 * ``.npz`` (``numpy.savez``, read with ``allow_pickle=False``): an array ``t`` (``(T,)`` s), one
   ``(T,)`` array per channel, and the metadata entries ``__attrs__`` / ``__units__`` (0-d
   string arrays holding JSON objects) and ``__name__`` (0-d string). Keys starting with ``__``
-  are never channels.
+  are never channels. Every array header is checked against the file and a size limit before
+  numpy allocates anything (:func:`lfdkit.data.npzcheck.check_npz`).
 * ``.csv``: optional ``# key: value`` metadata lines at the top (``name`` and ``units`` are
   reserved keys, every other key is an attr; values are parsed as JSON scalars when possible,
   otherwise kept as strings), then a header row of column names including ``t``, then one row
@@ -18,11 +19,12 @@ for CSV the line and column (``FILE:LINE:COL: message``, 1-based).
 
 from __future__ import annotations
 
-import glob
 import json
 import math
 import os
+import re
 import zipfile
+import zlib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -30,10 +32,23 @@ from typing import Any, Literal
 import numpy as np
 
 from lfdkit.data.demonstration import AttrValue, Demonstration
+from lfdkit.data.globs import glob_files
+from lfdkit.data.npzcheck import check_npz
 from lfdkit.errors import DataError
+from lfdkit.safeio import decode_utf8, json_depth, read_bytes, read_json
 
 #: The file formats; ``auto`` chooses by suffix.
 Format = Literal["auto", "npz", "csv"]
+
+#: Largest demonstration CSV file read, and largest JSON sidecar (bytes).
+MAX_CSV_BYTES = 256 * 1024 * 1024
+MAX_SIDECAR_BYTES = 1024 * 1024
+#: Longest integer a '# key: value' metadata value may be (float64 holds about 309 digits).
+MAX_META_DIGITS = 400
+_LONG_INT = re.compile(r"[-+]?[0-9]{%d,}" % (MAX_META_DIGITS + 1))
+#: Text of a file that may be quoted in an error: a short plain name (column names, metadata
+#: keys). Anything else is not echoed, since a path or glob may point at any file.
+_PLAIN = re.compile(r"[\w .()\[\]+-]{1,64}")
 
 #: Version of the format, written into every file.
 FORMAT_VERSION = 1
@@ -119,12 +134,15 @@ def read_npz(path: str | os.PathLike[str]) -> Demonstration:
     """Read one demonstration from an lfdkit ``.npz`` file (no pickle)."""
     path = Path(path)
     try:
+        if path.exists() and not path.is_file():  # a FIFO would block, a device never end
+            raise DataError(f"{path}: not a regular file (an lfdkit .npz file is written by numpy.savez)")
         if not zipfile.is_zipfile(path):
             # np.load would try other formats and report e.g. "pickled (object) data"
             if not path.exists():
                 raise FileNotFoundError(path)
             raise DataError(f"{path}: not a readable lfdkit .npz file (not a zip archive as "
                             f"written by numpy.savez)")
+        check_npz(path)  # every array header against the file and the limit, before np.load allocates
         with np.load(path, allow_pickle=False) as data:
             keys = list(data.keys())
             if "t" not in keys:
@@ -145,7 +163,7 @@ def read_npz(path: str | os.PathLike[str]) -> Demonstration:
         raise
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, zlib.error, NotImplementedError) as exc:
         # ValueError also covers object arrays refused by allow_pickle=False
         raise DataError(f"{path}: not a readable lfdkit .npz file: {exc}") from None
     for key, values in [("t", t), *channels.items()]:
@@ -158,12 +176,28 @@ def read_npz(path: str | os.PathLike[str]) -> Demonstration:
 
 
 # ---------------------------------------------------------------------- csv
-def _scalar(text: str) -> AttrValue:
-    """A metadata value: a JSON number or string if it parses as one, else the raw text."""
+def _plain(text: str) -> bool:
+    return _PLAIN.fullmatch(text) is not None
+
+
+def _quoted(text: str, fallback: str) -> str:
+    """``repr(text)`` if ``text`` is a short plain name, else ``fallback`` (never echo content)."""
+    return repr(text) if _plain(text) else fallback
+
+
+def _scalar(text: str, where: str = "") -> AttrValue:
+    """A metadata value: a JSON number or string if it parses as one, else the raw text.
+
+    Arrays and objects stay text (they are not parsed, however deep); an integer of more than
+    :data:`MAX_META_DIGITS` digits is a :class:`DataError` at ``where``."""
     text = text.strip()
+    if text[:1] in ("[", "{"):
+        return text
+    if _LONG_INT.fullmatch(text):
+        raise DataError(f"{where}: metadata value is an integer of more than {MAX_META_DIGITS} digits")
     try:
         value = json.loads(text)
-    except json.JSONDecodeError:
+    except ValueError:
         return text
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         return text
@@ -209,15 +243,16 @@ def write_csv(demo: Demonstration, path: str | os.PathLike[str], sidecar: bool =
 def read_csv(path: str | os.PathLike[str]) -> Demonstration:
     """Read one demonstration from an lfdkit ``.csv`` file (and its ``.json`` sidecar, if any)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # a leading byte-order mark is dropped
+    what = "an lfdkit demonstration CSV file"
+    try:  # a regular file of bounded size; UTF-8, a leading byte-order mark is dropped
+        text = decode_utf8(read_bytes(path, MAX_CSV_BYTES, what), str(path), what)
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: cannot read: {exc}") from None
+    echo = path.suffix.lower() == ".csv"  # quote names only from a file that claims to be CSV
     meta: dict[str, AttrValue] = {}
     units: dict[str, str] | None = None
     header: list[str] | None = None
+    names: list[str] | None = None  # the header, when it may be quoted in messages
     header_line = 0
     rows: list[list[float]] = []
     row_lines: list[int] = []
@@ -234,33 +269,43 @@ def read_csv(path: str | os.PathLike[str]) -> Demonstration:
             key, sep, value = body.partition(":")
             key = key.strip()
             if not sep or not key:
-                raise DataError(f"{path}:{lineno}:1: metadata lines must read '# key: value', "
-                                f"got {raw!r}")
+                raise DataError(f"{path}:{lineno}:1: metadata lines (starting with '#', before the "
+                                f"header) must read '# key: value'; expected {what}")
             if key in meta or (key == "units" and units is not None):
-                raise DataError(f"{path}:{lineno}:1: metadata key {key!r} given twice")
+                shown = _quoted(key, "of this line") if echo else "of this line"
+                raise DataError(f"{path}:{lineno}:1: metadata key {shown} given twice")
             if key == "units":
                 units = _csv_units(f"{path}:{lineno}:1: '# units:'", value.strip())
             else:
-                meta[key] = _scalar(value)
+                meta[key] = _scalar(value, f"{path}:{lineno}:1")
             continue
         fields = raw.split(",")
         starts = np.cumsum([0] + [len(f) + 1 for f in fields[:-1]]) + 1
         if header is None:
             header = [f.strip() for f in fields]
             header_line = lineno
+            first: dict[str, int] = {}
             for j, name in enumerate(header):
                 if not name:
                     raise DataError(f"{path}:{lineno}:{starts[j]}: empty column name "
                                     f"(column {j + 1})")
-                if header.index(name) != j:
-                    raise DataError(f"{path}:{lineno}:{starts[j]}: column {name!r} appears twice")
+                if name in first:
+                    shown = _quoted(name, f"{j + 1}") if echo else f"{j + 1}"
+                    raise DataError(f"{path}:{lineno}:{starts[j]}: column {shown} appears twice "
+                                    f"(also column {first[name] + 1}); column names must be unique")
+                first[name] = j
             if "t" not in header:
-                raise DataError(f"{path}:{lineno}:1: the header has no 't' column (sample "
-                                f"times in s); columns: {header}")
+                listed = (f"; columns: {header}" if echo and len(header) <= 50 and all(map(_plain, header))
+                          else "")
+                raise DataError(f"{path}:{lineno}:1: the header has no 't' column (sample times in s; "
+                                f"the header is the first line that is not '#' metadata){listed}; "
+                                f"expected {what}")
+            names = header if echo and all(map(_plain, header)) else None
             continue
         if len(fields) != len(header):
-            raise DataError(f"{path}:{lineno}:1: expected {len(header)} columns "
-                            f"({','.join(header)}), got {len(fields)}")
+            shown = f" ({','.join(names)})" if names is not None and len(names) <= 50 else ""
+            raise DataError(f"{path}:{lineno}:1: expected {len(header)} columns{shown}, "
+                            f"got {len(fields)}")
         row = []
         for j, f in enumerate(fields):
             try:
@@ -268,10 +313,13 @@ def read_csv(path: str | os.PathLike[str]) -> Demonstration:
                     raise ValueError(f)
                 v = float(f)
             except ValueError:
-                raise DataError(f"{path}:{lineno}:{starts[j]}: column {header[j]!r}: cannot "
-                                f"read {f.strip()!r} as a number") from None
+                cell = f.strip()
+                shown = f"{cell!r}" if names is not None and len(cell) <= 32 and cell.isprintable() \
+                    else "the value"
+                raise DataError(f"{path}:{lineno}:{starts[j]}: column {_column(names, j)}: cannot "
+                                f"read {shown} as a number") from None
             if not math.isfinite(v):
-                raise DataError(f"{path}:{lineno}:{starts[j]}: column {header[j]!r}: "
+                raise DataError(f"{path}:{lineno}:{starts[j]}: column {_column(names, j)}: "
                                 f"non-finite value {f.strip()!r}")
             row.append(v)
         rows.append(row)
@@ -296,6 +344,10 @@ def read_csv(path: str | os.PathLike[str]) -> Demonstration:
         raise _wrap(path, exc) from None
 
 
+def _column(names: list[str] | None, j: int) -> str:
+    return repr(names[j]) if names is not None else str(j + 1)
+
+
 def _check_units(where: str, units: Any) -> dict[str, str]:
     """``units`` if it is a JSON object mapping names to strings, else a :class:`DataError`."""
     if not isinstance(units, dict):
@@ -308,9 +360,14 @@ def _check_units(where: str, units: Any) -> dict[str, str]:
 
 
 def _csv_units(where: str, text: str) -> dict[str, str]:
+    if json_depth(text, 1)[1] >= 0:  # units are one flat object: never parse deeper JSON
+        raise DataError(f'{where} must be a JSON object mapping names to unit strings like '
+                        f'{{"x": "mm"}}; this one nests arrays or objects')
+    if _LONG_INT.search(text):
+        raise DataError(f"{where}: an integer of more than {MAX_META_DIGITS} digits")
     try:
         units = json.loads(text)
-    except json.JSONDecodeError as exc:
+    except ValueError as exc:
         raise DataError(f'{where} must be a JSON object like {{"x": "mm"}}: {exc}') from None
     return _check_units(where, units)
 
@@ -327,10 +384,11 @@ def _csv_meta(path: Path, meta: dict[str, AttrValue], units: dict[str, str]
     attrs = dict(meta)
     side = path.with_suffix(".json")
     if side.exists():
-        try:
-            obj = json.loads(side.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise DataError(f"{side}: invalid JSON sidecar: {exc}") from None
+        try:  # a regular UTF-8 file of bounded size and nesting (lfdkit.safeio)
+            obj = read_json(side, "a JSON sidecar (an object with name, attrs, units)",
+                            max_bytes=MAX_SIDECAR_BYTES)
+        except FileNotFoundError:
+            raise DataError(f"{side}: the JSON sidecar disappeared while reading") from None
         if not isinstance(obj, dict) or set(obj) - {"name", "attrs", "units"}:
             raise DataError(f"{side}: a sidecar is a JSON object with keys name, attrs, units")
         for k, v in _check_attrs_json(side, "attrs", obj.get("attrs", {})).items():
@@ -395,16 +453,14 @@ def expand(patterns: Sequence[str], base_dir: str | os.PathLike[str] | None = No
     """Files matching glob ``patterns`` (relative ones taken from ``base_dir``), sorted per pattern.
 
     Each pattern must match at least one file; a file matched twice is listed once. ``.json``
-    sidecars are skipped.
+    sidecars are skipped. Relative patterns stay inside ``base_dir`` and every pattern looks at
+    a bounded number of entries (:mod:`lfdkit.data.globs`).
     """
     base = Path(base_dir) if base_dir is not None else Path.cwd()
     out: list[Path] = []
     seen: set[Path] = set()
     for pattern in patterns:
-        p = Path(os.path.expanduser(pattern))
-        full = p if p.is_absolute() else base / p
-        matches = sorted(Path(m) for m in glob.glob(str(full), recursive=True))
-        matches = [m for m in matches if m.is_file() and m.suffix.lower() != ".json"]
+        matches = [m for m in glob_files(pattern, base) if m.suffix.lower() != ".json"]
         if not matches:
             raise DataError(f"no demonstration files match {pattern!r} (looked in {base})")
         for m in matches:

@@ -139,7 +139,12 @@ class Posterior:
     alpha: torch.Tensor
 
     def predict(self, Xs: np.ndarray | torch.Tensor, full_cov: bool = False) -> LatentPrediction:
-        """Latent mean and (co)variance of f at Xs (n*, d), thesis (6.98)-(6.99)/(6.110)-(6.111)."""
+        """Latent mean and (co)variance of f at Xs (n*, d), thesis (6.98)-(6.99)/(6.110)-(6.111).
+
+        The variances ``k(x*, x*) - v^T v`` are clipped at 0: round-off makes them slightly
+        negative where the training data pin f down (the variance is then 0 to working
+        precision), so a returned variance is never negative. The off-diagonal of ``cov`` is
+        left as computed."""
         with torch.no_grad():
             Xs_t = as_tensor(Xs)
             Ks = self.kernel.K(self.Xu, Xs_t)  # (n, n*)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import asdict, dataclass, field
-from typing import Callable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 import scipy.optimize
@@ -70,6 +70,40 @@ def combine_results(results: Sequence[OptimResult], best: int) -> OptimResult:
         lml_starts=[v for r in results for v in r.lml_starts],
         n_failed=sum(r.n_failed for r in results),
     )
+
+
+#: How close (in the raw, unconstrained coordinate: log of the value for the exp transform, i.e.
+#: relatively) a hyperparameter must be to a bound to count as sitting at it.
+AT_BOUND_TOL = 1e-4
+
+
+def bound_hits(named: Iterable[tuple[str, Parameter]], tol: float = AT_BOUND_TOL) -> list[dict[str, Any]]:
+    """The free hyperparameters whose value sits at one of their bounds, JSON-ready.
+
+    L-BFGS-B stops at a bound when the objective still improves beyond it; it reports
+    ``success`` all the same. A hyperparameter there is set by its bound, not by the data: the
+    data cannot identify it (e.g. redundant scales in a product kernel), or the bound is too tight.
+
+    Args:
+        named: ``(name, Parameter)`` pairs (fixed ones are skipped: their value is given).
+        tol: distance in the raw coordinate that counts as "at" the bound (:data:`AT_BOUND_TOL`).
+
+    Returns:
+        one ``{"parameter": name (with ``[k]`` for an entry of a vector), "value", "bound":
+        "lower" | "upper", "limit": the bound's value}`` per entry at a bound.
+    """
+    hits: list[dict[str, Any]] = []
+    for name, p in named:
+        if p.fixed:
+            continue
+        raw, values = p.get_raw(), p.numpy().reshape(-1)
+        (rlo, rhi), = set(p.raw_bounds())
+        for k in range(p.size):
+            label = name if p.size == 1 else f"{name}[{k}]"
+            for side, rb, limit in (("lower", rlo, p.bounds[0]), ("upper", rhi, p.bounds[1])):
+                if rb is not None and abs(raw[k] - rb) <= tol * max(1.0, abs(rb)):
+                    hits.append({"parameter": label, "value": float(values[k]), "bound": side, "limit": float(limit)})
+    return hits
 
 
 def _raw_bounds(params: Sequence[Parameter]) -> list[tuple[float | None, float | None]]:

@@ -22,6 +22,14 @@ an exactly observed value) make the weights 1/r_ij infinite. A single sample (a_
 to itself exactly (ŷ_i = y_i, W_i^-1 = r_i, no scatter, c_i = 0), whatever its noise; a replicated
 group with a zero noise is split into its single samples by :func:`split_zero_noise`, so that it
 enters the computation as in the full path and the result equals the full one.
+
+Which inputs are replicates (:func:`find_replicates`): two rows are replicates when, in every
+column c, their values lie within ``tol * range_c`` of each other (``range_c`` = max - min of
+column c over the N rows; default ``tol`` = :data:`REPLICATE_RTOL` = 1e-12). Phases computed per
+demonstration as ``t / t_end`` differ in their last bits between demonstrations; this tolerance
+makes them replicates, as a user expects. The merged rows are *snapped* to one representative
+(the first of them in data order), so the replicated computation is exactly the full GP on the
+snapped inputs ``unique[inverse]`` (``replication: off`` uses the inputs as given).
 """
 
 from __future__ import annotations
@@ -32,19 +40,31 @@ import numpy as np
 import torch
 
 
+#: Default relative tolerance of :func:`find_replicates`: values of one input column closer than
+#: ``REPLICATE_RTOL`` times the column's range are the same input (about 4500 ulp at a phase of 1).
+REPLICATE_RTOL = 1e-12
+
+
 @dataclass(frozen=True)
 class Replicates:
     """Grouping of N inputs into n unique ones.
 
     Attributes:
-        unique: (n, d) the unique input rows.
-        inverse: (N,) int64, ``unique[inverse] == X``.
+        unique: (n, d) the unique input rows (each the representative of its group: the first
+            row of the group in data order).
+        inverse: (N,) int64, ``unique[inverse]`` is X with every merged row snapped to its
+            representative (``== X`` when all replicates are exactly equal).
         counts: (n,) int64, the number of replicates a_i of each unique input.
+        snapped: how many of the N rows differ from their representative (merged within the
+            tolerance, not bit-equal); 0 with exact replicates.
+        tol: the relative tolerance used (0: exact equality).
     """
 
     unique: np.ndarray
     inverse: np.ndarray
     counts: np.ndarray
+    snapped: int = 0
+    tol: float = 0.0
 
     @property
     def n(self) -> int:
@@ -54,19 +74,80 @@ class Replicates:
     def N(self) -> int:
         return int(self.inverse.shape[0])
 
+    @property
+    def merged(self) -> int:
+        """N - n: rows merged into another row's unique input."""
+        return self.N - self.n
 
-def find_replicates(X: np.ndarray) -> Replicates:
-    """Group the rows of X (N, d) that are exactly equal.
 
-    Exact equality is used on purpose: the replicated computation is then identical to the
-    full one. Inputs that should count as replicates must be made equal upstream (e.g. by
-    resampling demonstrations on a common phase grid).
+def _column_groups(col: np.ndarray, atol: float) -> np.ndarray:
+    """(N,) int64 group ids of the values of one column, increasing with the value.
+
+    Sorted values stay in one group while each is within ``atol`` of the group's smallest
+    value (so a group spans at most ``atol``; no chaining of many small steps). Non-finite
+    values (NaN) are each their own group. Vectorised: gaps > atol split first; only a group
+    that still spans more than ``atol`` is split greedily.
     """
+    N = col.shape[0]
+    order = np.argsort(col, kind="stable")
+    s = col[order]
+    new = np.ones(N, dtype=bool)
+    if N > 1:
+        with np.errstate(invalid="ignore"):
+            new[1:] = ~(np.diff(s) <= atol)  # NaN: a new group
+    starts = np.flatnonzero(new)
+    ends = np.append(starts[1:], N)
+    wide = np.flatnonzero(s[ends - 1] - s[starts] > atol)
+    for g in wide:  # rare: a chain of values each within atol of the next
+        lo = s[starts[g]]
+        for i in range(starts[g] + 1, ends[g]):
+            if s[i] - lo > atol:
+                new[i] = True
+                lo = s[i]
+    gid = np.empty(N, dtype=np.int64)
+    gid[order] = np.cumsum(new) - 1
+    return gid
+
+
+def find_replicates(X: np.ndarray, tol: float = REPLICATE_RTOL) -> Replicates:
+    """Group the rows of X (N, d) that are equal within ``tol`` relative to each column's range.
+
+    In every column c the sorted values are grouped while within ``tol * (max_c - min_c)`` of
+    their group's smallest value; two rows are replicates when they fall in the same group in
+    every column. Each group's rows are snapped to its first row in data order, so the
+    replicated computation (thesis 6.104-6.112) is exactly the full GP on ``unique[inverse]``.
+    ``tol = 0`` groups bit-equal rows only (a constant column is always one group).
+
+    Args:
+        X: (N, d) or (N,) inputs, finite.
+        tol: relative tolerance >= 0 (default :data:`REPLICATE_RTOL`).
+
+    Returns:
+        :class:`Replicates`, ``unique`` in lexicographic order of the groups.
+    """
+    if not tol >= 0.0:
+        raise ValueError(f"find_replicates: tol must be >= 0, got {tol!r}")
     X = np.asarray(X, dtype=np.float64)
     if X.ndim == 1:
         X = X[:, None]
-    unique, inverse, counts = np.unique(X, axis=0, return_inverse=True, return_counts=True)
-    return Replicates(unique=unique, inverse=inverse.reshape(-1).astype(np.int64), counts=counts.astype(np.int64))
+    if X.shape[0] == 0:
+        return Replicates(unique=X.copy(), inverse=np.zeros(0, np.int64), counts=np.zeros(0, np.int64), tol=float(tol))
+    if tol == 0.0:
+        codes = X
+    else:
+        codes = np.empty(X.shape, dtype=np.int64)
+        for c in range(X.shape[1]):
+            col = X[:, c]
+            finite = col[np.isfinite(col)]
+            span = float(finite.max() - finite.min()) if finite.size else 0.0
+            atol = tol * span if np.isfinite(span) else 0.0
+            codes[:, c] = _column_groups(col, atol)
+    _, first, inverse, counts = np.unique(codes, axis=0, return_index=True, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1).astype(np.int64)
+    unique = X[first]
+    with np.errstate(invalid="ignore"):
+        snapped = int(np.any(unique[inverse] != X, axis=1).sum()) if tol > 0.0 else 0
+    return Replicates(unique=unique, inverse=inverse, counts=counts.astype(np.int64), snapped=snapped, tol=float(tol))
 
 
 @dataclass
@@ -138,7 +219,7 @@ def split_zero_noise(rep: Replicates, noise: torch.Tensor | np.ndarray) -> Repli
     inverse[alone] = keep.size + np.arange(alone.size)
     unique = np.concatenate([rep.unique[keep], rep.unique[rep.inverse[alone]]])
     counts = np.concatenate([rep.counts[keep], np.ones(alone.size, dtype=np.int64)])
-    return Replicates(unique=unique, inverse=inverse, counts=counts)
+    return Replicates(unique=unique, inverse=inverse, counts=counts, snapped=rep.snapped, tol=rep.tol)
 
 
 def identity_reduced(y: torch.Tensor, noise: torch.Tensor) -> Reduced:

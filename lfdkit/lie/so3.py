@@ -225,8 +225,61 @@ def random_rotations(n: int, rng: np.random.Generator) -> np.ndarray:
     return quat_to_axis_angle(q)
 
 
+
+# ------------------------------------------------------------------ means and Jacobians
+def relative_log(r_ref: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Tangent coordinates ``log(R_ref^T R)`` (..., 3) of rotations ``r`` (..., 3) at the reference
+    ``r_ref`` (3,) or (..., 3), all axis-angle (rad): the inverse of ``R = R_ref exp(xi)``. The
+    norm is the geodesic angle to the reference, in [0, pi]; the map is continuous only for
+    angles below pi (the cut locus of the reference)."""
+    return log_map(np.swapaxes(exp_map(r_ref), -1, -2) @ exp_map(r))
+
+
+def chordal_mean(r: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """Chordal L2 mean (3,) of rotations ``r`` (n, 3), axis-angle: the unit quaternion
+    maximising ``sum_i w_i <q, q_i>^2``, i.e. the principal eigenvector of ``sum_i w_i q_i q_i^T``
+    (Hartley et al. 2013, "Rotation averaging"). Invariant to the sign of each ``q_i``."""
+    q = axis_angle_to_quat(_as3(r).reshape(-1, 3))
+    w = np.ones(len(q)) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
+    if len(q) == 0 or w.shape != (len(q),) or np.any(w < 0) or not np.sum(w) > 0:
+        raise ValueError("chordal_mean needs at least one rotation and non-negative weights of the same length")
+    M = (q * w[:, None]).T @ q
+    _, vecs = np.linalg.eigh(M)
+    return quat_to_axis_angle(vecs[:, -1])
+
+
+def karcher_mean(r: np.ndarray, iters: int = 100, tol: float = 1e-13) -> np.ndarray:
+    """Karcher (Riemannian L2, geodesic) mean (3,) of rotations ``r`` (n, 3), axis-angle: the
+    fixed point of ``R <- R exp(mean_i log(R^T R_i))`` started from :func:`chordal_mean`. Unique
+    when the rotations lie in a geodesic ball of radius below pi/2; stops when the update is
+    below ``tol`` rad (or after ``iters`` steps)."""
+    r = _as3(r).reshape(-1, 3)
+    mean = chordal_mean(r)
+    for _ in range(iters):
+        step = relative_log(mean, r).mean(axis=0)
+        mean = log_map(exp_map(mean) @ exp_map(step))
+        if np.linalg.norm(step) < tol:
+            break
+    return mean
+
+
+def right_jacobian(r: np.ndarray) -> np.ndarray:
+    """Right Jacobian ``J_r(xi)`` (..., 3, 3) of SO(3) at ``xi`` (..., 3): ``exp(xi + d) =
+    exp(xi) exp(J_r(xi) d + O(|d|^2))``. ``I - (1 - cos t)/t^2 [xi]_x + (t - sin t)/t^3 [xi]_x^2``
+    with ``t = |xi|`` (series near 0)."""
+    r = _as3(r)
+    theta = np.linalg.norm(r, axis=-1)[..., None, None]
+    small = theta < _SMALL
+    t = np.where(small, 1.0, theta)
+    a = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(t)) / t**2)
+    b = np.where(small, 1.0 / 6.0 - theta**2 / 120.0, (t - np.sin(t)) / t**3)
+    K = hat(r)
+    return np.eye(3) - a * K + b * (K @ K)
+
+
 __all__ = [
-    "axis_angle_to_quat", "canonical_axis_angle", "chordal_distance", "exp_map", "geodesic_distance", "hat", "log_map",
+    "axis_angle_to_quat", "canonical_axis_angle", "chordal_distance", "chordal_mean", "exp_map",
+    "geodesic_distance", "hat", "karcher_mean", "log_map",
     "matrix_to_quat", "pairwise_geodesic_distance", "quat_to_axis_angle", "quat_to_matrix",
-    "quaternion_arc_distance", "random_rotations", "vee",
+    "quaternion_arc_distance", "random_rotations", "relative_log", "right_jacobian", "vee",
 ]

@@ -16,6 +16,7 @@ import torch
 
 from lfdkit.gp.optimize import maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
+from lfdkit.gp.scaling import standardise_outputs
 from lfdkit.inputs import InputError, InputSchema, as_design
 from lfdkit.persist import saves_input_schema
 
@@ -54,6 +55,25 @@ def query_design(policy: Any, Xs: Any) -> np.ndarray:
     return as_2d(A, "Xs")
 
 
+def query_noise_var(noise_var: Any, ns: int, m: int) -> np.ndarray:
+    """Extra noise variances at n* query points (R** of thesis 6.102), original units squared:
+    a number, (n*,), (n*, 1) or (n*, m), broadcast to (n*, m) float64. Variances are finite and
+    >= 0: anything else is an :class:`~lfdkit.inputs.InputError`. With the latent variances
+    clipped at 0 (:meth:`lfdkit.gp.exact.Posterior.predict`), a learnt noise > 0 and a checked
+    standardisation, a predictive variance (latent + noise + these) is then never negative."""
+    try:
+        a = np.asarray(noise_var, dtype=np.float64)
+        a = as_2d(a.reshape(1, 1) if a.ndim == 0 else a, "noise_var")
+    except (TypeError, ValueError) as exc:
+        raise InputError(str(exc)) from None
+    if a.shape[0] not in (1, ns) or a.shape[1] not in (1, m):
+        raise InputError(f"noise_var has shape {np.shape(noise_var)}, expected a number, ({ns},), ({ns}, 1) "
+                         f"or ({ns}, {m}) (n*, m)")
+    if (a < 0).any():
+        raise InputError(f"noise_var must be >= 0 (variances), got {float(a.min()):g}")
+    return np.broadcast_to(a, (ns, m)).astype(np.float64)
+
+
 def pack_raw(params: Iterable[Parameter]) -> np.ndarray:
     """The raw values of ``params`` in one vector (exact, so that a reload predicts bit for bit the same)."""
     return np.concatenate([p.get_raw() for p in params] or [np.zeros(0)])
@@ -82,6 +102,8 @@ class GPPolicyBase:
 
     type_name = ""
     _label = ""
+    #: whether ``fit`` takes NaN in Y as "a missing output" (a saved Y may then hold NaN)
+    missing_outputs = False
     #: typed inputs (set by the pipeline, restored by ``lfdkit.load_policy``): lets ``predict``
     #: take a mapping name -> values; ``save`` writes it to ``inputs.json``
     input_schema: InputSchema | None = None
@@ -153,15 +175,10 @@ class GPPolicyBase:
         return noise_var
 
     def _set_scaling(self, Y: np.ndarray) -> None:
-        """Output standardisation (mean 0, std 1 per output; NaN = missing) if ``normalize_y``."""
-        m = Y.shape[1]
-        if self.normalize_y and Y.shape[0] > 0:
-            with np.errstate(all="ignore"):  # without NaN, bit for bit Y.mean(0), Y.std(0)
-                mu, std = np.nanmean(Y, axis=0), np.nanstd(Y, axis=0)
-            self._y_mean = np.where(np.isfinite(mu), mu, 0.0)
-            self._y_std = np.where(~np.isfinite(std) | (std < 10 * np.finfo(np.float64).eps), 1.0, std)
-        else:
-            self._y_mean, self._y_std = np.zeros(m), np.ones(m)
+        """Output standardisation (mean 0, std 1 per output; NaN = missing) if ``normalize_y``,
+        scale-aware (:func:`lfdkit.gp.scaling.standardise_outputs`: a relative rule for constant
+        outputs; an output whose variances float64 cannot hold is a DataError naming it)."""
+        self._y_mean, self._y_std = standardise_outputs(Y, self.normalize_y)
 
     def _optimize(self, gp: Any, rng: np.random.Generator) -> tuple[dict[str, Any], Any]:
         """Fit gp's hyperparameters (if ``optimize``): its fit info and the optimiser's result (or None)."""
@@ -182,7 +199,7 @@ class GPPolicyBase:
         ns, m = Xs.shape[0], self.output_dim
         extra = np.zeros((ns, m))
         if noise_var is not None:
-            extra = np.broadcast_to(as_2d(noise_var, "noise_var"), (ns, m)).astype(np.float64)
+            extra = query_noise_var(noise_var, ns, m)
         return Xs, extra
 
     # ----------------------------------------------------------- save/load
@@ -214,9 +231,17 @@ class GPPolicyBase:
         return json.loads(json.dumps(self.fit_info, default=float))
 
     def _load_data(self, arrays: dict[str, np.ndarray]) -> None:
-        """Restore the training data and scaling written by :meth:`_data_arrays`."""
+        """Restore the training data and scaling written by :meth:`_data_arrays`; ``Y`` may hold
+        NaN (a missing output) only for a policy whose ``fit`` takes it (``missing_outputs``),
+        otherwise it must be finite as ``fit`` requires (a :class:`DataError` naming the file)."""
         self._X = np.asarray(arrays["X"], dtype=np.float64)
         self._Y = np.asarray(arrays["Y"], dtype=np.float64)
+        if not self.missing_outputs and np.isnan(self._Y).any():
+            from lfdkit.errors import DataError
+            from lfdkit.persist import ARRAYS_FILE
+
+            raise DataError(f"{getattr(arrays, 'source', '') or ARRAYS_FILE}: array 'Y' (training outputs) "
+                            f"has NaN values, which a {self.type_name!r} policy never fits on")
         self._noise_var = np.asarray(arrays["noise_var"], dtype=np.float64) if "noise_var" in arrays else None
         self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
         self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)

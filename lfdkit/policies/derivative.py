@@ -27,11 +27,11 @@ import torch
 from lfdkit.errors import SpecError
 from lfdkit.gp.derivatives import VALUE, DerivativeGP, derivative_problems, supported_kernels
 from lfdkit.gp.kernels.base import Kernel
-from lfdkit.gp.optimize import combine_results, maximize
+from lfdkit.gp.optimize import bound_hits, combine_results, maximize
 from lfdkit.gp.params import DEFAULT_BOUNDS, Parameter
 from lfdkit.inputs import as_design
 from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
-from lfdkit.policies.gp import Prediction, output_fit_info, summed_fit_info
+from lfdkit.policies.gp import Prediction, fit_warnings, output_fit_info, summed_fit_info
 
 
 def _check_kernel(kernel: Kernel, dim: int) -> None:
@@ -226,6 +226,8 @@ class DerivativeGPPolicy(GPPolicyBase):
             self.gps.append(gp)
             info = output_fit_info(gp, res)
             info["derivative_noise"] = float(gp.derivative_noise.numpy())
+            if res is not None:
+                info["at_bounds"] += bound_hits([("derivative_noise", gp.derivative_noise)])
             if warm:
                 info["warm_start"] = warm
             outputs.append(info)
@@ -242,6 +244,7 @@ class DerivativeGPPolicy(GPPolicyBase):
             "outputs": outputs,
             "fit_time_s": time.perf_counter() - t0,
         }
+        self.fit_info["warnings"] = fit_warnings(self.fit_info)
         return self
 
     def log_marginal_likelihood(self) -> float:
@@ -268,7 +271,8 @@ class DerivativeGPPolicy(GPPolicyBase):
             if lcov is not None and lp.cov is not None:
                 lcov[j] = lp.cov * s**2
         cov = None if lcov is None else add_noise_diag(lcov, nvar)
-        return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov)
+        return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov,
+                          white_var=nvar.copy())
 
     def predict(self, Xs: np.ndarray, full_cov: bool = False, noise_var: np.ndarray | None = None) -> Prediction:
         """Predictive distribution of the values at Xs (n*, d), original units (as ``GPPolicy``)."""

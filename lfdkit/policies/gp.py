@@ -22,8 +22,9 @@ import torch
 
 from lfdkit.gp.exact import ExactGP
 from lfdkit.gp.kernels.base import Kernel
-from lfdkit.gp.optimize import OptimResult
+from lfdkit.gp.optimize import OptimResult, bound_hits
 from lfdkit.gp.replication import find_replicates
+from lfdkit.gp.threads import small_problem_threads
 from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
 
 
@@ -39,6 +40,12 @@ class Prediction:
         noise_var: (n*, m) the noise part (homoscedastic noise + any per-sample noise given).
         cov: (m, n*, n*) full covariance of y* (latent_cov + diag(noise_var)), only with full_cov.
         latent_cov: (m, n*, n*) full covariance of f*, only with full_cov.
+        white_var: (n*, m) the part of ``var`` that is white: independent between any two
+            distinct query inputs (homoscedastic noise, a per-sample noise vector, White kernel
+            terms). ``cov - diag(white_var)`` is the covariance of the *smooth* part of y* (the
+            latent function and any correlated task noise), which a via-point conditions
+            (:mod:`lfdkit.adaptation.via_points`). ``None``: not declared, taken as 0 (the
+            whole predictive is smooth).
     """
 
     mean: np.ndarray
@@ -47,6 +54,7 @@ class Prediction:
     noise_var: np.ndarray
     cov: np.ndarray | None = None
     latent_cov: np.ndarray | None = None
+    white_var: np.ndarray | None = None
 
     @property
     def std(self) -> np.ndarray:
@@ -80,11 +88,48 @@ def convergence_info(gp: Any, result: OptimResult | None) -> dict[str, Any]:
 
 def output_fit_info(gp: Any, result: OptimResult | None) -> dict[str, Any]:
     """:func:`convergence_info` of one output's GP plus its learnt ``kernel`` (spec) and ``noise``
-    (the homoscedastic noise variance, standardised units; ``None`` without one)."""
+    (the homoscedastic noise variance, standardised units; ``None`` without one) and, when its
+    hyperparameters were optimised, ``at_bounds``: those that ended at a bound
+    (:func:`~lfdkit.gp.optimize.bound_hits`, named as in :func:`kernel_parameter_names`)."""
     info = convergence_info(gp, result)
     info["kernel"] = gp.kernel.to_spec()
     info["noise"] = None if gp.noise is None else float(gp.noise.numpy())
+    if result is not None:
+        named = kernel_parameter_names(gp.kernel)
+        if gp.noise is not None:
+            named.append(("noise", gp.noise))
+        info["at_bounds"] = bound_hits(named)
     return info
+
+
+def kernel_parameter_names(kernel: Kernel, prefix: str = "kernel") -> list[tuple[str, Any]]:
+    """Every hyperparameter of ``kernel`` as ``(name, Parameter)``, named by its place and type,
+    e.g. ``kernel.2(compound_symmetry).category_variance`` for the third factor of a product."""
+    own = [(name, p) for name, p in kernel.named_parameters() if "." not in name]
+    if not kernel.children():
+        return [(f"{prefix}({kernel.type_name}).{name}", p) for name, p in own]
+    out = [(f"{prefix}.{name}", p) for name, p in own]
+    for i, child in enumerate(kernel.children()):
+        out += kernel_parameter_names(child, f"{prefix}.{i}")
+    return out
+
+
+def fit_warnings(info: Any, where: str = "") -> list[str]:
+    """One line per hyperparameter at a bound anywhere in a policy's ``fit_info`` (every
+    ``at_bounds`` list, nested in ``outputs[j]``, ``mean_gp``, ...), for ``fit_info["warnings"]``."""
+    lines: list[str] = []
+    if isinstance(info, dict):
+        for hit in info.get("at_bounds") or []:
+            lines.append(f"{where + ': ' if where else ''}{hit['parameter']} = {hit['value']:.4g} is at its "
+                         f"{hit['bound']} bound {hit['limit']:.4g}: set by the bound, not by the data "
+                         f"(unidentifiable, or the bound is too tight; the optimiser's success does not say)")
+        for key, value in info.items():
+            if key != "at_bounds" and isinstance(value, (dict, list)):
+                lines += fit_warnings(value, f"{where}.{key}" if where else key)
+    elif isinstance(info, list):
+        for i, value in enumerate(info):
+            lines += fit_warnings(value, f"{where}[{i}]")
+    return lines
 
 
 def summed_fit_info(outputs: list[dict[str, Any]]) -> dict[str, float]:
@@ -93,6 +138,22 @@ def summed_fit_info(outputs: list[dict[str, Any]]) -> dict[str, float]:
     if outputs and all("log_posterior" in o for o in outputs):
         out["log_posterior"] = float(sum(o["log_posterior"] for o in outputs))
     return out
+
+
+def white_kernel_var(kernel: Kernel, Xs: np.ndarray) -> np.ndarray:
+    """(n*,) the variance that index-dependent terms of ``kernel`` (White, also inside sums and
+    products) add at each query input: ``k(x, x)`` minus the covariance of ``x`` with a *copy* of
+    itself, which such a term does not see (it is independent between two samples, even at the
+    same input). Zeros for a kernel without such terms. The posterior leaves this part as it is
+    (a White term has no covariance with the training data), so it is white in the prediction."""
+    Xs = np.asarray(Xs, dtype=np.float64)
+    if not kernel.depends_on_index:
+        return np.zeros(Xs.shape[0])
+    with torch.no_grad():
+        same = kernel.Kdiag(Xs)
+        copy_t = torch.as_tensor(Xs.copy(), dtype=torch.float64)
+        rows = [float(kernel.K(copy_t[i:i + 1], copy_t[i:i + 1].clone())[0, 0]) for i in range(Xs.shape[0])]
+    return np.clip(same.numpy() - np.asarray(rows), 0.0, None)
 
 
 class GPPolicy(GPPolicyBase):
@@ -162,22 +223,28 @@ class GPPolicy(GPPolicyBase):
         rng = np.random.default_rng(self.seed)
         self.gps = []
         outputs = []
-        for j in range(self._Y.shape[1]):
-            gp = ExactGP(self.kernel.copy(), self._new_noise(self.noise), replication=self.replication)
-            self._set_gp_data(gp, j, reps)
-            _, res = self._optimize(gp, rng)
-            gp.fit_posterior()
-            self.gps.append(gp)
-            outputs.append(output_fit_info(gp, res))
+        n_factor = self._X.shape[0] if reps is None or self.kernel.depends_on_index else reps.n
+        with small_problem_threads(n_factor):  # small matrices: threads only cost time
+            for j in range(self._Y.shape[1]):
+                gp = ExactGP(self.kernel.copy(), self._new_noise(self.noise), replication=self.replication)
+                self._set_gp_data(gp, j, reps)
+                _, res = self._optimize(gp, rng)
+                gp.fit_posterior()
+                self.gps.append(gp)
+                outputs.append(output_fit_info(gp, res))
         self.fit_info = {
             "N": int(self._X.shape[0]),
             "n_unique": int(reps.n) if reps is not None else int(self._X.shape[0]),
+            # rows merged within the tolerance (not bit-equal to their group's representative)
+            "n_snapped": int(reps.snapped) if reps is not None else 0,
+            "replication_tol": float(reps.tol) if reps is not None else None,
             "replicated": bool(self.gps[0].replicates is not None),
             "optimized": self.optimize,
             **summed_fit_info(outputs),
             "outputs": outputs,
             "fit_time_s": time.perf_counter() - t0,
         }
+        self.fit_info["warnings"] = fit_warnings(self.fit_info)
         return self
 
     # -------------------------------------------------------------- predict
@@ -195,6 +262,7 @@ class GPPolicy(GPPolicyBase):
         lvar = np.empty((ns, m))
         nvar = np.empty((ns, m))
         lcov = np.empty((m, ns, ns)) if full_cov else None
+        white = np.empty((ns, m))
         for j, gp in enumerate(self.gps):
             s2 = self._y_std[j] ** 2
             lp = gp.predict(Xs, full_cov=full_cov)
@@ -202,10 +270,12 @@ class GPPolicy(GPPolicyBase):
             lvar[:, j] = lp.var * s2
             hom = 0.0 if gp.noise is None else float(gp.noise.numpy()) * s2
             nvar[:, j] = hom + extra[:, j]
+            white[:, j] = nvar[:, j] + white_kernel_var(gp.kernel, Xs) * s2
             if lcov is not None and lp.cov is not None:
                 lcov[j] = lp.cov * s2
         cov = None if lcov is None else add_noise_diag(lcov, nvar)
-        return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov)
+        return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov,
+                          white_var=white)
 
     def log_marginal_likelihood(self) -> float:
         """Sum over outputs of log p(y_j | X) at the current hyperparameters (standardised units)."""

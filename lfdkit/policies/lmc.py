@@ -24,8 +24,9 @@ from lfdkit.errors import SpecError
 from lfdkit.gp.kernels.base import Kernel
 from lfdkit.gp.multioutput import LMCGP, LMCKernel, init_from_data
 from lfdkit.inputs import as_design
+from lfdkit.gp.optimize import bound_hits
 from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
-from lfdkit.policies.gp import Prediction, convergence_info
+from lfdkit.policies.gp import Prediction, convergence_info, fit_warnings, kernel_parameter_names
 
 
 @dataclass
@@ -68,6 +69,7 @@ class LMCPolicy(GPPolicyBase):
 
     type_name = "lmc"
     _label = "LMCPolicy"
+    missing_outputs = True  # fit takes NaN in Y as a missing output
 
     def __init__(
         self,
@@ -230,6 +232,9 @@ class LMCPolicy(GPPolicyBase):
             "noise": gp.noise.tolist(),
             "fit_time_s": time.perf_counter() - t0,
         }
+        if res is not None:
+            self.fit_info["at_bounds"] = bound_hits(kernel_parameter_names(gp.kernel) + [("noise", gp.noise)])
+        self.fit_info["warnings"] = fit_warnings(self.fit_info)
         return self
 
     def log_marginal_likelihood(self) -> float:
@@ -259,7 +264,7 @@ class LMCPolicy(GPPolicyBase):
         mean = out["mean"] * s + mu
         lvar = out["var"] * s**2
         nvar = self.gp.noise.numpy()[None, :] * s**2 + extra
-        pred = LMCPrediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar)
+        pred = LMCPrediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, white_var=nvar.copy())
         if output_cov:
             lc = out["output_cov"] * np.outer(s, s)[None]
             oc = lc.copy()

@@ -3,16 +3,31 @@
 
 Used by ``docs/make_kernel_figures.py --letters RUN`` on the policy that
 ``lfdkit run tasks/letters.yaml --out RUN`` saved. Inputs are the columns (phase, size,
-letter code) of ``tasks/letters.yaml``.
+letter code) of ``tasks/letters.yaml``. Every axis is labelled ``name (unit)``, with the units of
+the demonstrations (``Demonstration.units``; just the name where none is given).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+
+def _label(name: str, units: Mapping[str, str] | None) -> str:
+    """``"name (unit)"`` with the unit of ``name`` in ``units``, else ``name``."""
+    unit = (units or {}).get(name)
+    return f"{name} ({unit})" if unit else name
+
+
+def _units(dataset: Any) -> dict[str, str]:
+    """The units the demonstrations of ``dataset`` agree on (name -> unit)."""
+    demos = list(dataset)
+    if not demos:
+        return {}
+    return {k: u for k, u in demos[0].units.items() if all(d.units.get(k) == u for d in demos)}
 
 
 def _training(policy: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -36,7 +51,9 @@ def plot_training_covariance(policy: Any, path: str | Path, output: int = 0, dpi
     K = policy.gps[output].kernel(U)
     fig, ax = plt.subplots(figsize=(4.2, 3.6))
     im = ax.imshow(K, cmap="viridis", interpolation="nearest")
-    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
+    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="k(x, x')")
+    ax.set_xlabel("training input x' (by letter, size, phase)", fontsize=7)
+    ax.set_ylabel("training input x (by letter, size, phase)", fontsize=7)
     ax.set_title(f"learnt covariance of output {output} on {len(U)} unique inputs\n"
                  "(ordered by letter, size, phase)", fontsize=8)
     ax.tick_params(labelsize=7)
@@ -49,9 +66,11 @@ def plot_training_covariance(policy: Any, path: str | Path, output: int = 0, dpi
 
 def plot_letters(policy: Any, path: str | Path, letters: Sequence[str] = ("C", "G", "N", "S"),
                  sizes: Sequence[int] = (2, 3, 4, 5, 6), detail_size: int = 4, n: int = 200,
-                 dpi: int = 100) -> Path:
+                 dpi: int = 100, units: Mapping[str, str] | None = None) -> Path:
     """Top row: mean x-y path per letter at every size with the training samples; bottom row:
-    x(rho), y(rho) at ``detail_size`` with the 95% predictive interval and the training samples."""
+    x(rho), y(rho) at ``detail_size`` with the 95% predictive interval and the training samples.
+    ``units``: name -> unit of the outputs ``x``, ``y`` (the demonstrations' ``units``) for the
+    axis labels."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -69,6 +88,8 @@ def plot_letters(policy: Any, path: str | Path, letters: Sequence[str] = ("C", "
             tr = (X[:, 1] == s) & (X[:, 2] == j)
             top.plot(Y[tr, 0], Y[tr, 1], ".", ms=2, color="g")
         top.set_title(f"letter {letter}", fontsize=9)
+        top.set_xlabel(_label("x", units), fontsize=8)
+        top.set_ylabel(_label("y", units), fontsize=8)
         top.set_aspect("equal", adjustable="datalim")
         top.tick_params(labelsize=7)
         Xs = np.column_stack([rho, np.full(n, detail_size), np.full(n, j)])
@@ -79,13 +100,13 @@ def plot_letters(policy: Any, path: str | Path, letters: Sequence[str] = ("C", "
             bottom.fill_between(rho, p.mean[:, k] - 1.96 * sd, p.mean[:, k] + 1.96 * sd, color=c, alpha=0.25, lw=0)
             bottom.plot(rho, p.mean[:, k], color=c, lw=1.2, label=name)
             bottom.plot(X[tr, 0], Y[tr, k], ".", ms=3, color="g")
-        bottom.set_xlabel("phase rho", fontsize=8)
+        bottom.set_xlabel("phase rho (1)", fontsize=8)
+        same = (units or {}).get("x") == (units or {}).get("y")
+        bottom.set_ylabel(_label("x, y", {"x, y": (units or {}).get("x")} if same else None), fontsize=8)
         bottom.set_title(f"{letter}, size {detail_size}: mean, 95% interval", fontsize=8)
         bottom.tick_params(labelsize=7)
     axes[0, 0].legend(fontsize=6)
     axes[1, 0].legend(fontsize=6)
-    axes[0, 0].set_ylabel("y (mm)", fontsize=8)
-    axes[1, 0].set_ylabel("mm", fontsize=8)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=dpi)
@@ -111,6 +132,7 @@ def plot_generalisation(policy_spec: Any, dataset: Any, path: str | Path, letter
     names, lv = ["phase", "size", "letter"], {"letter": list(levels)}
     code = list(levels).index(letter)
     rho = np.linspace(0, 1, 200)
+    units = _units(dataset)
     Xs = np.column_stack([rho, np.full(200, target), np.full(200, code)])
     truth = dataset.where(letter=letter, size=target)
     fig, axes = plt.subplots(1, len(splits), figsize=(3.3 * len(splits), 3.2), squeeze=False)
@@ -135,6 +157,8 @@ def plot_generalisation(policy_spec: Any, dataset: Any, path: str | Path, letter
         ax.set_title(f"{label}: train sizes {list(sizes)}\nR² on size {target} = {scores[label]:.3f}", fontsize=8)
         ax.set_aspect("equal", adjustable="datalim")
         ax.tick_params(labelsize=7)
+        ax.set_xlabel(_label("x", units), fontsize=8)
+        ax.set_ylabel(_label("y", units), fontsize=8)
     axes[0, 0].legend(fontsize=6)
     fig.suptitle(f"letter {letter}: grey held-out demonstrations, green training ones", fontsize=8)
     fig.tight_layout()

@@ -1,17 +1,37 @@
 """PNG plots of a run (matplotlib, Agg backend).
 
-- ``demonstrations.png``: every output of every demonstration over its phase;
-- ``policy.png``: the policy mean with a 95% band per output over its input,
-  with the demonstrations behind it;
+- ``demonstrations.png``: every output of every demonstration learnt from over its phase;
+- ``policy.png``: the policy mean with a 95% band per output over its phase (or ``t``), with the
+  demonstrations behind it; with ``adapt``, the adapted policy and, dashed, the learnt one
+  before adaptation, and the via-points as crosses;
 - ``path_xy.png`` (tasks with two outputs): the demonstrated paths and the
-  policy's mean path with its 95% band;
-- ``heldout.png``: leave-one-out predictions against each held-out demonstration;
-- ``alignment.png`` (tasks with ``align``): the outputs before and after alignment;
-- ``online_adaptation_<k>.png`` (protocol ``online_adaptation``): adapted predictions and MSPE.
+  policy's mean path with its 95% band (the same adapted / learnt / via-points as policy.png);
+- ``heldout.png``: the predictions of every fold's policy against each of its test
+  demonstrations, one line per demonstration (leave-one-out folds, the ``train_test`` split and
+  every named split of the task's policy), titled with the fold's scores (R² to 3 decimals);
+- ``alignment.png`` (tasks with ``align``): the outputs of the demonstrations learnt from before
+  and after alignment (held-out demonstrations take no part in it);
+- ``online_adaptation_<k>.png`` (protocol ``online_adaptation``): the held-out motion, the
+  policy before adaptation (demonstrations only) and after adaptation at a few steps, the
+  observations each step conditions on, and the MSPE over the phase.
+
+Every axis is labelled with its quantity and unit, ``name (unit)``: units are the
+demonstrations' ``units`` (:class:`~lfdkit.data.demonstration.Demonstration`), the phase is
+dimensionless, ``(1)``; a name without a unit has none known. Design matrices are made with the
+task's :class:`~lfdkit.inputs.InputSchema`, as in every other stage, so tasks with integer,
+categorical and SE(3) inputs are drawn too. At most :data:`MAX_SETTINGS` task-variable settings
+(or demonstrations, where an input varies along a demonstration) are drawn in policy.png and
+path_xy.png, and at most :data:`MAX_PANELS` folds in heldout.png; a plot that draws fewer than
+there are says so in its title.
+
+:func:`figures` builds the figures without writing them (tests inspect them); :func:`write_plots`
+writes them into the run folder.
 """
 
 from __future__ import annotations
 
+import textwrap
+from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
 import matplotlib
@@ -20,45 +40,213 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from lfdkit.data.demonstration import Dataset  # noqa: E402
+
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
     from lfdkit.pipeline import RunContext
 
 Z95 = 1.959963984540054
+#: at most this many task-variable settings (curves) in policy.png and path_xy.png
+MAX_SETTINGS = 6
+#: at most this many folds (panels) in heldout.png
+MAX_PANELS = 16
+#: inputs drawn along the x axis of the plots over the phase, in order of preference
+ABSCISSAE = ("phase", "t")
 
 
-def _phase_only(ctx: RunContext) -> bool:
-    return ctx.input_names == ["phase"]
+# ----------------------------------------------------------------------------- labels and units
+
+def _demos(ctx: RunContext) -> list[Any]:
+    """Every demonstration of the run: as recorded (learnt from), and the held-out ones."""
+    data = list(ctx.raw if ctx.raw is not None else (ctx.dataset or []))
+    return data + (list(ctx.holdout) if ctx.holdout is not None else [])
 
 
-def _query_sets(ctx: RunContext) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """(label, X, abscissa) to draw the policy at.
+def unit_of(ctx: RunContext, name: str) -> str | None:
+    """The unit of channel, attribute or ``t`` ``name`` in the demonstrations' ``units``; ``"1"``
+    for the phase; ``"a | b"`` where demonstrations disagree; None where none gives one."""
+    if name == "phase":
+        return "1"
+    units = sorted({str(d.units[name]) for d in _demos(ctx) if d.units.get(name)})
+    return " | ".join(units) if units else None
 
-    A phase-only policy is drawn on a dense phase grid; a policy with more
-    inputs at the inputs of one demonstration per distinct attribute setting.
+
+def axis_label(ctx: RunContext, name: str, unit: str | None = None) -> str:
+    """``"name (unit)"`` (the unit of :func:`unit_of` unless given), or ``name`` with none known."""
+    unit = unit if unit is not None else unit_of(ctx, name)
+    return f"{name} ({unit})" if unit else name
+
+
+def format_scores(ctx: RunContext, scores: dict[str, float]) -> str:
+    """A fold's scores for a title: R² and coverage to 3 decimals, RMSE with its unit
+    (``details.metric_units``), NLPD to 3 decimals."""
+    units = ctx.details.get("metric_units", {})
+    parts = []
+    for name, value in scores.items():
+        if name == "r2":
+            parts.append(f"R²={value:.3f}")
+        elif name == "coverage95":
+            parts.append(f"cov95={value:.3f}")
+        elif name == "nlpd":
+            parts.append(f"NLPD={value:.3f}")
+        else:
+            unit = units.get(name)
+            text = f"{name.upper() if name in ('rmse', 'mse', 'mspe') else name}={value:.3g}"
+            if unit and unit.startswith("mixed"):
+                text += " (mixed units)"
+            elif unit and not unit.startswith("unknown"):
+                text += f" {unit}"
+            parts.append(text)
+    return ", ".join(parts)
+
+
+def _abscissa(ctx: RunContext, X: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, str]:
+    """``(values (n,), label)`` to draw the rows ``X`` (n, D) along: the ``phase`` (or ``t``) input
+    column, else ``fallback`` (the demonstration's phase)."""
+    names = ctx.schema.column_names()
+    for col in ABSCISSAE:
+        if col in names:
+            return X[:, names.index(col)], axis_label(ctx, col)
+    return fallback, "phase of the demonstration (1)"
+
+
+def _abscissa_column(ctx: RunContext) -> int | None:
+    names = ctx.schema.column_names()
+    return next((names.index(c) for c in ABSCISSAE if c in names), None)
+
+
+# ----------------------------------------------------------------------------- what is drawn
+
+def _settings(ctx: RunContext) -> tuple[list[tuple[str, np.ndarray, np.ndarray]], str]:
+    """(label, X (n, D), fallback abscissa (n,)) to draw the policy at, and a note saying how many
+    of how many are drawn ("" when all are).
+
+    A phase-only policy is drawn on a dense phase grid; a policy with other inputs at the inputs
+    of one demonstration per distinct setting of its task variables (attributes), or, where an
+    input is read from channels that vary along a demonstration (an SE(3) pose), at the inputs of
+    each demonstration. Rows are encoded with the task's :class:`~lfdkit.inputs.InputSchema`.
     """
-    if _phase_only(ctx):
+    if ctx.input_names == ["phase"]:
         s = np.linspace(0.0, 1.0, 400)
-        return [("", s[:, None], s)]
-    out, seen = [], set()
+        return [("", s[:, None], s)], ""
+    schema = ctx.schema
+    others = [v.name for v in schema.variables if v.name not in ABSCISSAE]
+    per_demo = any(name not in d.attrs for name in others for d in ctx.dataset)
+    groups: dict[Any, Any] = {}
     for d in ctx.dataset:
-        key = tuple(sorted((k, str(v)) for k, v in d.attrs.items() if k in ctx.input_names))
-        if key in seen:
-            continue
-        seen.add(key)
-        X = np.column_stack([d.column(n, ctx.levels.get(n)) for n in ctx.input_names])
-        out.append((", ".join(f"{k}={v}" for k, v in key) or d.name, X, d.phase))
-        if len(out) >= 6:
-            break
-    return out
+        key = d.name if per_demo else tuple((name, d.attrs[name]) for name in others)
+        groups.setdefault(key, d)
+    shown = list(groups.items())[:MAX_SETTINGS]
+    out = []
+    for key, d in shown:
+        X, _ = schema.design(Dataset([d]), ctx.task.outputs)
+        label = key if per_demo else ", ".join(f"{k}={_value(v)}" for k, v in key)
+        out.append((label, X, d.phase))
+    note = ""
+    if len(groups) > len(shown):
+        what = "demonstrations" if per_demo else "task-variable settings"
+        note = f"{len(shown)} of {len(groups)} {what} drawn: the first {len(shown)}, named in the legend"
+    return out, note
 
 
-def _save(fig: Any, ctx: RunContext, name: str) -> str:
-    fig.tight_layout()
-    if hasattr(ctx, "add_artifact"):
-        ctx.add_artifact(name)  # recorded before it is written, so that a later run can remove it
-    fig.savefig(ctx.out_dir / name, dpi=ctx.task.report.dpi)
-    plt.close(fig)
-    return name
+def _value(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def _learnt(ctx: RunContext) -> Any:
+    """The policy before adaptation (``ctx.cache["learnt_policy"]``), None without ``adapt``."""
+    return ctx.cache.get("learnt_policy") if ctx.task.adapt else None
+
+
+def via_points(policy: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(inputs (M, D), outputs (M, m))`` of every via-point operator in the adaptation chain of
+    ``policy`` (outermost first; NaN marks an unconstrained output)."""
+    found, p, depth = [], policy, 0
+    while p is not None and depth < 64:
+        via = getattr(p, "via", None)
+        if via is not None and getattr(via, "inputs", None) is not None:
+            found.append((np.asarray(via.inputs, dtype=np.float64), np.asarray(via.outputs, dtype=np.float64)))
+        p, depth = getattr(p, "base", None), depth + 1
+    return found
+
+
+def _via_color(ctx: RunContext, x: np.ndarray, settings: list[tuple[str, np.ndarray, np.ndarray]]) -> str:
+    """The color of the setting whose task variables the via-point input ``x`` (D,) has, else black."""
+    col = _abscissa_column(ctx)
+    keep = [j for j in range(len(x)) if j != col]
+    for i, (_, X, _) in enumerate(settings):
+        if not keep or np.any(np.all(np.isclose(X[:, keep], x[keep]), axis=1)):
+            return f"C{i}"
+    return "k"
+
+
+def _title(text: str, note: str) -> str:
+    return f"{text}\n({note})" if note else text
+
+
+# ----------------------------------------------------------------------------- figures
+
+def figure_demonstrations(ctx: RunContext) -> Figure:
+    outputs = ctx.task.outputs
+    fig, axes = plt.subplots(len(outputs), 1, figsize=(7, 2.4 * len(outputs)), sharex=True, squeeze=False)
+    for ax, name in zip(axes[:, 0], outputs):
+        for d in ctx.dataset:
+            ax.plot(d.phase, d[name], lw=1, alpha=0.8, label=d.name)
+        ax.set_ylabel(axis_label(ctx, name))
+    aligned = ctx.task.align is not None
+    axes[-1, 0].set_xlabel("common phase after alignment (1)" if aligned else "phase (1)")
+    if len(ctx.dataset) <= 10:
+        axes[0, 0].legend(fontsize=7, ncol=2)
+    axes[0, 0].set_title(f"{ctx.task.name}: {len(ctx.dataset)} demonstrations learnt from"
+                         + (" (aligned)" if aligned else ""))
+    return fig
+
+
+def figure_policy(ctx: RunContext) -> Figure:
+    outputs = ctx.task.outputs
+    fig, axes = plt.subplots(len(outputs), 1, figsize=(7, 2.4 * len(outputs)), sharex=True, squeeze=False)
+    settings, note = _settings(ctx)
+    learnt = _learnt(ctx)
+    xlabel = "phase (1)"
+    for d in ctx.dataset:
+        X, _ = ctx.schema.design(Dataset([d]), outputs)
+        s, xlabel = _abscissa(ctx, X, d.phase)
+        for ax, name in zip(axes[:, 0], outputs):
+            ax.plot(s, d[name], color="0.6", lw=0.8, alpha=0.7)
+    what = "adapted mean" if learnt is not None else "mean"
+    for i, (label, X, fallback) in enumerate(settings):
+        s, xlabel = _abscissa(ctx, X, fallback)
+        pred = ctx.policy.predict(X)
+        before = learnt.predict(X).mean if learnt is not None else None
+        color = f"C{i}"
+        for j, (ax, name) in enumerate(zip(axes[:, 0], outputs)):
+            m, sd = pred.mean[:, j], np.sqrt(np.maximum(pred.var[:, j], 0.0))
+            ax.fill_between(s, m - Z95 * sd, m + Z95 * sd, color=color, alpha=0.25, lw=0,
+                            label="95% band" if i == 0 and j == 0 else None)
+            ax.plot(s, m, color=color, lw=1.8, label=(f"{what} ({label})" if label else what) if j == 0 else None)
+            if before is not None:
+                ax.plot(s, before[:, j], color=color, lw=1.2, ls="--",
+                        label="learnt mean, before adaptation" if i == 0 and j == 0 else None)
+            ax.set_ylabel(axis_label(ctx, name))
+    col = _abscissa_column(ctx)
+    first = True
+    for Xv, Yv in via_points(ctx.policy):
+        for r in range(len(Xv)):
+            if col is None:
+                continue
+            c = _via_color(ctx, Xv[r], settings)
+            for j, ax in enumerate(axes[:, 0]):
+                if np.isfinite(Yv[r, j]):
+                    ax.plot(Xv[r, col], Yv[r, j], "X", color=c, mec="k", ms=9, zorder=5,
+                            label="via-point" if first else None)
+                    first = False
+    axes[-1, 0].set_xlabel(xlabel)
+    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].set_title(_title(f"{ctx.task.name}: {'adapted ' if learnt is not None else ''}policy mean and "
+                                "95% band (grey: demonstrations)", note), fontsize=10)
+    return fig
 
 
 def _band_xy(ax: Any, mx: np.ndarray, my: np.ndarray, sx: np.ndarray, sy: np.ndarray, color: str) -> None:
@@ -69,101 +257,114 @@ def _band_xy(ax: Any, mx: np.ndarray, my: np.ndarray, sx: np.ndarray, sy: np.nda
                 color=color, alpha=0.08, lw=0)
 
 
-def plot_demonstrations(ctx: RunContext) -> str:
-    outputs = ctx.task.outputs
-    fig, axes = plt.subplots(len(outputs), 1, figsize=(7, 2.4 * len(outputs)), sharex=True, squeeze=False)
-    for ax, name in zip(axes[:, 0], outputs):
-        for d in ctx.dataset:
-            ax.plot(d.phase, d[name], lw=1, alpha=0.8, label=d.name)
-        ax.set_ylabel(_label(ctx, name))
-    axes[-1, 0].set_xlabel("phase s")
-    if len(ctx.dataset) <= 10:
-        axes[0, 0].legend(fontsize=7, ncol=2)
-    axes[0, 0].set_title(f"{ctx.task.name}: {len(ctx.dataset)} demonstrations")
-    return _save(fig, ctx, "demonstrations.png")
-
-
-def _label(ctx: RunContext, name: str) -> str:
-    unit = ctx.dataset[0].units.get(name) if ctx.dataset else None
-    return f"{name} [{unit}]" if unit else name
-
-
-def plot_policy(ctx: RunContext) -> str:
-    outputs = ctx.task.outputs
-    fig, axes = plt.subplots(len(outputs), 1, figsize=(7, 2.4 * len(outputs)), sharex=True, squeeze=False)
-    for d in ctx.dataset:
-        for ax, name in zip(axes[:, 0], outputs):
-            ax.plot(d.phase, d[name], color="0.6", lw=0.8, alpha=0.7)
-    for i, (label, X, s) in enumerate(_query_sets(ctx)):
-        pred = ctx.policy.predict(X)
-        color = f"C{i}"
-        for j, (ax, name) in enumerate(zip(axes[:, 0], outputs)):
-            m, sd = pred.mean[:, j], np.sqrt(np.maximum(pred.var[:, j], 0.0))
-            ax.fill_between(s, m - Z95 * sd, m + Z95 * sd, color=color, alpha=0.25, lw=0,
-                            label="95% band" if i == 0 and j == 0 else None)
-            ax.plot(s, m, color=color, lw=1.8, label=(f"mean ({label})" if label else "mean") if j == 0 else None)
-            ax.set_ylabel(_label(ctx, name))
-    axes[-1, 0].set_xlabel("phase s")
-    axes[0, 0].legend(fontsize=7)
-    axes[0, 0].set_title(f"{ctx.task.name}: policy mean and 95% band (grey: demonstrations)")
-    return _save(fig, ctx, "policy.png")
-
-
-def plot_path_xy(ctx: RunContext) -> str:
+def figure_path_xy(ctx: RunContext) -> Figure:
     xo, yo = ctx.task.outputs[:2]
     fig, ax = plt.subplots(figsize=(6, 6))
     for d in ctx.dataset:
         ax.plot(d[xo], d[yo], color="0.55", lw=0.8, alpha=0.8)
-    for i, (label, X, _) in enumerate(_query_sets(ctx)):
+    settings, note = _settings(ctx)
+    learnt = _learnt(ctx)
+    what = "adapted mean" if learnt is not None else "policy mean"
+    for i, (label, X, _) in enumerate(settings):
         pred = ctx.policy.predict(X)
         mx, my = pred.mean[:, 0], pred.mean[:, 1]
-        sx, sy = np.sqrt(pred.var[:, 0]), np.sqrt(pred.var[:, 1])
+        sx, sy = np.sqrt(np.maximum(pred.var[:, 0], 0.0)), np.sqrt(np.maximum(pred.var[:, 1], 0.0))
         _band_xy(ax, mx, my, sx, sy, f"C{i}")
-        ax.plot(mx, my, color=f"C{i}", lw=2, label=f"policy mean ({label})" if label else "policy mean")
+        ax.plot(mx, my, color=f"C{i}", lw=2, label=f"{what} ({label})" if label else what)
         ax.plot(mx[-1], my[-1], "o", color=f"C{i}")
-    ax.set_xlabel(_label(ctx, xo))
-    ax.set_ylabel(_label(ctx, yo))
+        if learnt is not None:
+            b = learnt.predict(X).mean
+            ax.plot(b[:, 0], b[:, 1], color=f"C{i}", lw=1.2, ls="--",
+                    label="learnt mean, before adaptation" if i == 0 else None)
+    first = True
+    for Xv, Yv in via_points(ctx.policy):
+        for r in range(len(Xv)):
+            if np.all(np.isfinite(Yv[r, :2])):
+                ax.plot(Yv[r, 0], Yv[r, 1], "X", color=_via_color(ctx, Xv[r], settings), mec="k", ms=9,
+                        zorder=5, label="via-point" if first else None)
+                first = False
+    ax.set_xlabel(axis_label(ctx, xo))
+    ax.set_ylabel(axis_label(ctx, yo))
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(fontsize=7)
-    ax.set_title(f"{ctx.task.name}: path (grey: demonstrations, shaded: 95%)")
-    return _save(fig, ctx, "path_xy.png")
+    ax.set_title(_title(f"{ctx.task.name}: path (grey: demonstrations, shaded: 95%)", note), fontsize=10)
+    return fig
 
 
-def plot_heldout(ctx: RunContext) -> str | None:
-    folds = ctx.cache.get("folds", {}).get("main")
-    if not folds or len(ctx.task.outputs) < 2:
+def _heldout_panels(ctx: RunContext) -> list[tuple[str, dict[str, Any]]]:
+    """The task policy's folds: the protocol's (leave-one-out, train/test) and the named splits."""
+    folds = ctx.cache.get("folds", {})
+    panels = list(folds.get("main", []))
+    for name in ctx.task.evaluate.splits:
+        panels += [(name, f) for _, f in folds.get(name, [])]
+    return panels
+
+
+def _blocks(f: dict[str, Any]) -> list[tuple[str, slice]]:
+    """(test demonstration name, its rows) of a fold's test samples."""
+    lengths = list(f.get("lengths") or [len(f["Y"])])
+    names = list(f.get("names") or [f"test {k}" for k in range(len(lengths))])
+    edges = np.cumsum([0, *lengths])
+    return [(names[k], slice(int(edges[k]), int(edges[k + 1]))) for k in range(len(lengths))]
+
+
+def figure_heldout(ctx: RunContext) -> Figure | None:
+    panels = _heldout_panels(ctx)
+    if not panels:
         return None
-    n = len(folds)
+    total = len(panels)
+    panels = panels[:MAX_PANELS]
+    n = len(panels)
+    outputs = ctx.task.outputs
     cols = min(n, 4)
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.5 * rows), squeeze=False)
+    xlabel = "phase (1)"
     for ax in axes.ravel()[n:]:
         ax.axis("off")
-    for ax, (label, f) in zip(axes.ravel(), folds):
+    for ax, (label, f) in zip(axes.ravel(), panels):
         Y, m, v = f["Y"], f["mean"], f["var"]
-        ax.plot(Y[:, 0], Y[:, 1], "k", lw=1, label="held out")
-        ax.plot(m[:, 0], m[:, 1], "C1", lw=1.5, label="prediction")
-        sd = np.sqrt(np.maximum(v[:, :2], 0.0))
-        _band_xy(ax, m[:, 0], m[:, 1], sd[:, 0], sd[:, 1], "C1")
-        txt = ", ".join(f"{k}={val:.3g}" for k, val in f["scores"].items())
-        ax.set_title(f"{label}\n{txt}", fontsize=7)
-        ax.set_aspect("equal", adjustable="datalim")
+        sd = np.sqrt(np.maximum(v, 0.0))
+        blocks = _blocks(f)
+        for k, (_, rows_k) in enumerate(blocks):
+            truth = "held out" if k == 0 else None
+            pred = "prediction" if k == 0 else None
+            if len(outputs) >= 2:
+                ax.plot(Y[rows_k, 0], Y[rows_k, 1], "k", lw=1, label=truth)
+                ax.plot(m[rows_k, 0], m[rows_k, 1], "C1", lw=1.5, label=pred)
+                _band_xy(ax, m[rows_k, 0], m[rows_k, 1], sd[rows_k, 0], sd[rows_k, 1], "C1")
+            else:
+                s, xlabel = _abscissa(ctx, f["X"][rows_k], np.linspace(0.0, 1.0, rows_k.stop - rows_k.start))
+                ax.plot(s, Y[rows_k, 0], "k", lw=1, label=truth)
+                ax.plot(s, m[rows_k, 0], "C1", lw=1.5, label=pred)
+                ax.fill_between(s, m[rows_k, 0] - Z95 * sd[rows_k, 0], m[rows_k, 0] + Z95 * sd[rows_k, 0],
+                                color="C1", alpha=0.2, lw=0)
+        if len(outputs) >= 2:
+            ax.set_xlabel(axis_label(ctx, outputs[0]), fontsize=7)
+            ax.set_ylabel(axis_label(ctx, outputs[1]), fontsize=7)
+            ax.set_aspect("equal", adjustable="datalim")
+        else:
+            ax.set_xlabel(xlabel, fontsize=7)
+            ax.set_ylabel(axis_label(ctx, outputs[0]), fontsize=7)
+        many = f", {len(blocks)} test demonstrations" if len(blocks) > 1 else ""
+        ax.set_title(f"{label}{many}\n{format_scores(ctx, f['scores'])}", fontsize=7)
         ax.tick_params(labelsize=6)
     axes[0, 0].legend(fontsize=6)
-    fig.suptitle(f"{ctx.task.name}: held-out demonstrations", fontsize=9)
-    return _save(fig, ctx, "heldout.png")
+    note = f" ({n} of {total} folds drawn: the first {n})" if total > n else ""
+    title = (f"{ctx.task.name}: test demonstrations (one line each) and the predictions of the policy "
+             f"fitted without them{note}")
+    fig.suptitle(textwrap.fill(title, width=max(40, int(16 * 3.4 * cols))), fontsize=9)
+    return fig
 
 
-def plot_alignment(ctx: RunContext) -> str | None:
+def figure_alignment(ctx: RunContext) -> Figure | None:
     """Every output before (over each demonstration's own phase) and after temporal alignment."""
     raw = ctx.cache.get("unaligned")
     if raw is None:
         return None
     outputs = ctx.task.outputs
     fig, axes = plt.subplots(len(outputs), 2, figsize=(10, 2.3 * len(outputs)), sharex=True, squeeze=False)
-    aligned = {d.name: d for d in ctx.dataset}
-    if ctx.holdout is not None:
-        aligned.update({d.name: d for d in ctx.holdout})
+    aligned = {d.name: d for d in ctx.dataset}  # held-out demonstrations are never aligned
     for i, d in enumerate(raw):
         color = f"C{i % 10}"
         for j, name in enumerate(outputs):
@@ -172,39 +373,105 @@ def plot_alignment(ctx: RunContext) -> str | None:
                 a = aligned[d.name]
                 axes[j, 1].plot(a.phase, a[name], color=color, lw=1, label=d.name if j == 0 else None)
     for j, name in enumerate(outputs):
-        axes[j, 0].set_ylabel(_label(ctx, name))
+        axes[j, 0].set_ylabel(axis_label(ctx, name))
+        axes[j, 1].set_ylabel(axis_label(ctx, name))
     axes[0, 0].set_title("recorded (phase of each demonstration)", fontsize=9)
-    axes[0, 1].set_title(f"aligned ({ctx.task.align.type}) on a common phase", fontsize=9)
-    axes[-1, 0].set_xlabel("phase s")
-    axes[-1, 1].set_xlabel("common phase s")
+    ref = ctx.details.get("alignment", {}).get("reference")
+    axes[0, 1].set_title(f"aligned ({ctx.task.align.type}) on a common phase"
+                         + (f", reference {ref}" if ref else ""), fontsize=9)
+    axes[-1, 0].set_xlabel("phase of the demonstration (1)")
+    axes[-1, 1].set_xlabel("common phase (1)")
     if len(raw) <= 10:
         axes[0, 1].legend(fontsize=6)
     fig.suptitle(f"{ctx.task.name}: temporal alignment", fontsize=10)
-    return _save(fig, ctx, "alignment.png")
+    return fig
 
 
-def plot_online_adaptation(ctx: RunContext) -> list[str]:
-    """Per held-out demonstration: adapted predictions and MSPE over phase (thesis fig. 6.29)."""
-    from lfdkit.adaptation.online import plot_online_adaptation as _plot
+def figure_online_adaptation(ctx: RunContext, d: Any, Y: np.ndarray, res: dict[str, Any]) -> Figure:
+    """One held-out demonstration ``d`` (truth ``Y`` (T, m)) of the ``online_adaptation`` protocol
+    (thesis fig. 6.29): the policy before adaptation (demonstrations only: mean dashed, 95% band
+    grey), after adaptation at a few steps (from the step on), the observations each of those
+    steps conditions on (dots), and the MSPE (6.114) over the phase."""
+    outputs = ctx.task.outputs
+    m = len(outputs)
+    s = res["phase"]
+    names = ctx.schema.column_names()
+    xlabel = axis_label(ctx, names[0]) if names[0] in ABSCISSAE else "phase of the demonstration (1)"
+    fig, axes = plt.subplots(m + 1, 1, figsize=(7, 2.2 * (m + 1)), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for j, name in enumerate(outputs):
+        ax = axes[j]
+        mu, sd = res["prior_mean"][:, j], res["prior_sd"][:, j]
+        ax.fill_between(s, mu - Z95 * sd, mu + Z95 * sd, color="0.85", lw=0, label="before adaptation: 95% band")
+        ax.plot(s, mu, color="0.4", lw=1, ls="--", label="before adaptation: mean")
+        ax.plot(s, Y[:, j], "k", lw=1.4, label=f"held out ({d.name})")
+        for i, snap in enumerate(res["snapshots"]):
+            k, color = snap["k"], f"C{i}"
+            mk, sk = snap["mean"][k:, j], snap["sd"][k:, j]
+            ax.fill_between(s[k:], mk - Z95 * sk, mk + Z95 * sk, color=color, alpha=0.2, lw=0)
+            ax.plot(s[k:], mk, color=color, lw=1.2, label=f"after adaptation at {s[k]:.2f}")
+            obs = np.asarray(snap.get("observed", np.arange(k)), dtype=np.int64)
+            ax.plot(s[obs], Y[obs, j], ".", color=color, ms=2.5,
+                    label=f"observed up to {s[k]:.2f} ({len(obs)} via-points)" if j == 0 else None)
+        ax.set_ylabel(axis_label(ctx, name))
+    axes[0].legend(fontsize=6, loc="best")
+    from lfdkit.metrics import metric_unit
 
-    names = []
+    ax = axes[-1]
+    units = [metric_unit("mspe", unit_of(ctx, o)) for o in outputs]
+    if len(set(units)) == 1:
+        ax.semilogy(s, res["mspe_prior"], color="0.4", ls="--", label="before adaptation")
+        ax.semilogy(s, res["mspe_adaptive"], color="C3", label="adaptive")
+        ax.set_ylabel(axis_label(ctx, "MSPE", units[0]))
+    else:  # outputs in different units: one curve per output, never their mean
+        for j, (name, unit) in enumerate(zip(outputs, units)):
+            ax.semilogy(s, res["mspe_prior_outputs"][:, j], color=f"C{j}", ls="--", lw=0.9)
+            ax.semilogy(s, res["mspe_adaptive_outputs"][:, j], color=f"C{j}", lw=1.2,
+                        label=axis_label(ctx, name, unit) + " (dashed: before)")
+        ax.set_ylabel("MSPE per output\n(its unit squared)")
+    ax.set_xlabel(xlabel)
+    ax.legend(fontsize=7)
+    fig.suptitle(f"{ctx.task.name}: online adaptation on {d.name} (MSPE, thesis 6.114)", fontsize=9)
+    return fig
+
+
+def figures(ctx: RunContext) -> Iterator[tuple[str, Figure]]:
+    """``(file name, figure)`` of every plot that applies to this task, built one at a time; the
+    caller saves and closes each (:func:`write_plots`)."""
+    yield "demonstrations.png", figure_demonstrations(ctx)
+    yield "policy.png", figure_policy(ctx)
     for i, (d, Y, res) in enumerate(ctx.cache.get("online_adaptation", [])):
-        fig = _plot(res, Y, names=[_label(ctx, o) for o in ctx.task.outputs])
-        fig.suptitle(f"{ctx.task.name}: online adaptation on {d.name}", fontsize=9)
-        names.append(_save(fig, ctx, f"online_adaptation_{i}.png"))
-    return names
+        yield f"online_adaptation_{i}.png", figure_online_adaptation(ctx, d, Y, res)
+    aligned = figure_alignment(ctx)
+    if aligned is not None:
+        yield "alignment.png", aligned
+    if len(ctx.task.outputs) == 2:
+        yield "path_xy.png", figure_path_xy(ctx)
+    held = figure_heldout(ctx)
+    if held is not None:
+        yield "heldout.png", held
+
+
+def _save(fig: Any, ctx: RunContext, name: str) -> str:
+    fig.tight_layout()
+    try:
+        if hasattr(ctx, "output_file"):  # a temporary file, recorded and moved into place when complete
+            with ctx.output_file(name) as path:
+                fig.savefig(path, dpi=ctx.task.report.dpi, format="png")
+        else:
+            fig.savefig(ctx.out_dir / name, dpi=ctx.task.report.dpi)
+    finally:
+        plt.close(fig)
+    return name
 
 
 def write_plots(ctx: RunContext) -> list[str]:
-    """Write every plot that applies to this task; returns the file names."""
-    names = [plot_demonstrations(ctx), plot_policy(ctx)]
-    names += plot_online_adaptation(ctx)
-    aligned = plot_alignment(ctx)
-    if aligned:
-        names.append(aligned)
-    if len(ctx.task.outputs) == 2:
-        names.append(plot_path_xy(ctx))
-    held = plot_heldout(ctx)
-    if held:
-        names.append(held)
+    """Write every plot that applies to this task (:func:`figures`); returns the file names."""
+    names = []
+    built = figures(ctx)
+    try:
+        for name, fig in built:
+            names.append(_save(fig, ctx, name))
+    finally:
+        built.close()
     return names

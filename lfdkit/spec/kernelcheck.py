@@ -139,19 +139,64 @@ def _input_type_problems(spec: ComponentSpec, kernel: Any, scope: list[int], col
 
 
 def _check_kernel(spec: ComponentSpec, X: np.ndarray, variables: Sequence[Any], names: str,
-                  loc: tuple[Any, ...]) -> Problems:
+                  loc: tuple[Any, ...], scope: list[int] | None = None) -> Problems:
+    """Problems of the kernel ``spec`` on the design columns ``scope`` of ``X`` (default: all).
+
+    When a combination (sum, product, ...) cannot be built or evaluated, each of its kernels is
+    checked on the columns it sees, so that every failing kernel is named at its own location
+    in one pass (not only the first, at the combination)."""
+    top = scope is None
+    scope = list(range(X.shape[1])) if scope is None else scope
+    Xs = X[:, scope]
     try:
         kernel = spec.build()
     except Exception as exc:  # noqa: BLE001 - e.g. a starting value outside its bounds
-        return [(loc, str(exc).strip() or type(exc).__name__)]
+        return _build_failures(spec, loc) or [(loc, str(exc).strip() or type(exc).__name__)]
     try:
-        kernel(X)
-        kernel.diag(X)
+        kernel(Xs)
+        kernel.diag(Xs)
     except Exception as exc:  # noqa: BLE001 - any failure is a mismatch to report
         msg = str(exc).strip() or type(exc).__name__
-        return [(loc, f"this kernel does not fit the task's inputs [{names}], "
-                      f"{X.shape[1]} design column(s): {msg}")]
-    return _input_type_problems(spec, kernel, list(range(X.shape[1])), _column_variables(variables), loc)
+        if top:
+            what = f"the task's inputs [{names}], {X.shape[1]} design column(s)"
+        else:
+            cols = _column_variables(variables)
+            dims = kernel.active_dims
+            own = list(scope) if dims is None else [scope[i] for i in dims if 0 <= i < len(scope)]
+            seen = ", ".join(dict.fromkeys(f"{cols[c].name} ({cols[c].type})" for c in own))
+            what = f"the {len(own)} design column(s) it sees [{seen}]"
+        combination = getattr(type(kernel), "input_type", "real") is None  # children see its columns
+        return ((_child_problems(spec, X, variables, names, loc, scope) if combination else [])
+                or [(loc, f"this kernel does not fit {what}: {msg}")])
+    return _input_type_problems(spec, kernel, scope, _column_variables(variables), loc)
+
+
+def _build_failures(spec: ComponentSpec, loc: tuple[Any, ...]) -> Problems:
+    """The kernels inside ``spec`` that cannot be built, each at its own location (the deepest
+    failing one on each path); empty when every kernel ``spec`` holds builds."""
+    problems: Problems = []
+    for sub, child in _kernel_fields(spec):
+        try:
+            child.build()
+        except Exception as exc:  # noqa: BLE001 - reported as the kernel says it
+            problems += _build_failures(child, loc + sub) or [(loc + sub, str(exc).strip() or type(exc).__name__)]
+    return problems
+
+
+def _child_problems(spec: ComponentSpec, X: np.ndarray, variables: Sequence[Any], names: str,
+                    loc: tuple[Any, ...], scope: list[int]) -> Problems:
+    """Problems of the kernels a combination ``spec`` holds, each on the columns it sees (the
+    combination's ``active_dims`` select among ``scope``); empty when ``spec`` holds none, or when
+    its own ``active_dims`` leave the columns (then the combination itself is at fault)."""
+    children = _kernel_fields(spec)
+    dims = getattr(spec, "active_dims", None)
+    if not children or (dims is not None and any(not 0 <= d < len(scope) for d in dims)):
+        return []
+    seen = list(scope) if dims is None else [scope[d] for d in dims]
+    problems: Problems = []
+    for sub, child in children:
+        problems += _check_kernel(child, X, variables, names, loc + sub, seen)
+    return problems
 
 
 def _correlation_problems(model: BaseModel, width: int, names: str, loc: tuple[Any, ...]) -> Problems:

@@ -14,7 +14,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
 from lfdkit.spec.base import Component
-from lfdkit.spec.types import NonNegativeInt, PositiveInt, UnitFloat, level_text
+from lfdkit.spec.types import NonNegativeInt, OpenUnitFloat, PositiveInt, level_text
 
 #: Upper bounds that keep a typo from exhausting the memory (a dense GP on 10^5 samples per
 #: demonstration is already far beyond what fits).
@@ -34,7 +34,9 @@ class VariableSpec(_Strict):
 
     name: str = Field(description="channel or attribute of the demonstrations, or 'phase'")
     type: Literal["real", "integer", "categorical", "se3"] = Field(
-        "real", description="variable type; decides which kernels make sense on it"
+        "real", description="variable type; decides which kernels make sense on it. An se3 input NAME reads "
+                            "six channels of the demonstrations: NAME_rx, NAME_ry, NAME_rz (axis-angle, rad) "
+                            "and NAME_x, NAME_y, NAME_z (translation)"
     )
     levels: list[str] | None = Field(
         None, description="categorical only: the categories, in the order used as codes 0, 1, ... "
@@ -85,39 +87,103 @@ class DerivativesSpec(_Strict):
     every: int = Field(1, ge=1, strict=True, description="use every k-th sample's derivative")
 
 
+class OrientationOutputSpec(_Strict):
+    """A rotation output recorded as four quaternion channels, learnt in the tangent space of a
+    reference rotation (the Karcher mean of the training demonstrations, refitted per evaluation
+    fold) and mapped back with the exponential map, so predictions are exact rotations
+    (docs/orientation.md). List its derived channels NAME_tx, NAME_ty, NAME_tz (rad) in
+    ``outputs``; the quaternion channels themselves are not outputs."""
+
+    name: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]*$",
+                      description="orientation name; its tangent outputs are NAME_tx, NAME_ty, NAME_tz (rad)")
+    quaternion: list[str] = Field(min_length=4, max_length=4,
+                                  description="the four quaternion channels, (x, y, z, w) unless scalar_first; "
+                                              "q and -q are the same rotation (either sign may be recorded)")
+    scalar_first: bool = Field(False, description="the channels are (w, x, y, z)")
+
+
+def _orientation_problems(task: TaskSpec) -> list[tuple[tuple[Any, ...], str]]:
+    """Cross-field problems of ``task.orientation_outputs`` (location, message)."""
+    from lfdkit.data.orientation import tangent_channels
+
+    problems: list[tuple[tuple[Any, ...], str]] = []
+    seen: set[str] = set()
+    for i, o in enumerate(task.orientation_outputs):
+        loc = ("orientation_outputs", i)
+        if o.name in seen:
+            problems.append(((*loc, "name"), f"orientation {o.name!r} is declared twice"))
+        seen.add(o.name)
+        lacking = [c for c in tangent_channels(o.name) if c not in task.outputs]
+        if lacking:
+            problems.append(((*loc, "name"), f"list its tangent channels {', '.join(tangent_channels(o.name))} in "
+                                             f"outputs (missing {', '.join(lacking)})"))
+        if len(set(o.quaternion)) != 4:
+            problems.append(((*loc, "quaternion"), "the four quaternion channels must be distinct"))
+        both = [c for c in o.quaternion if c in task.outputs]
+        if both:
+            problems.append(((*loc, "quaternion"), f"{', '.join(both)} would be learnt independently as well; "
+                                                   "remove the quaternion channels from outputs"))
+        if task.derivatives is not None and set(task.derivatives.channels) & set(tangent_channels(o.name)):
+            problems.append(((*loc, "name"), "derivative observations of tangent channels are not supported"))
+    if task.orientation_outputs and task.align is not None:
+        problems.append((("orientation_outputs",), "orientation outputs cannot be aligned yet (the aligners "
+                         "compare channels, not rotations); remove 'align' or learn the quaternion channels"))
+    if task.orientation_outputs and task.adapt:
+        problems.append((("orientation_outputs",), "orientation outputs cannot be adapted yet (via-points are "
+                         "given per channel, not as rotations); remove 'adapt'"))
+    return problems
+
+
 class EvaluateSpec(_Strict):
     """How the learnt policy is measured.
 
-    The protocol measures the task's policy (metrics ``rmse``, ``r2``, ...); each
-    variant is measured with the same protocol (``<variant>.<metric>``); each named
-    split fits the task's policy on its train part and tests on its test part
-    (``<split>.<metric>``).
+    The protocol measures the task's policy (metrics ``rmse``, ``r2``, ..., each also per
+    output as ``<metric>[<output>]``, units in ``details.metric_units``); each named split fits
+    the task's policy on its train part and tests on its test part (``<split>.<metric>``);
+    each variant is measured on exactly the same folds and splits (``<variant>.<metric>``,
+    ``<variant>.<split>.<metric>``). ``train_test`` with ``splits`` and none of ``test``,
+    ``test_fraction``, ``stratify`` runs the named splits only. With ``align``, the alignment
+    is fitted on the training demonstrations of each fold only and every recorded sample of the
+    test demonstrations is scored (``test_alignment``). Settings the protocol does not use are
+    refused (``protocol: none`` uses none of them).
     """
 
     protocol: str = Field(
         "leave_one_out",
         description="leave_one_out: refit without each demonstration in turn and test on it; "
         "train_test: test on the demonstrations named in 'test' (or a random 'test_fraction'); "
-        "none: skip; plugins and built-ins may add others (see below)",
+        "none: skip (no other evaluate setting but holdout may then be given); plugins and built-ins may "
+        "add others (see below)",
     )
     metrics: list[str] = Field(
         ["rmse", "r2", "nlpd", "coverage95"], description="metric names (see docs/task-file.md)"
     )
     test: list[str] | None = Field(None, description="train_test: names of the test demonstrations")
-    test_fraction: UnitFloat = Field(0.5, description="train_test without 'test': fraction held out at random")
+    test_fraction: OpenUnitFloat = Field(
+        0.5, description="train_test without 'test': fraction held out at random (0 would test nothing, "
+                         "1 would learn from nothing)")
     stratify: list[str] | None = Field(
         None, description="train_test with test_fraction: attributes to stratify the random split by"
     )
     variants: dict[str, VariantSpec] = Field(
-        default_factory=dict, description="named alternative policies measured with the same protocol"
+        default_factory=dict, description="named alternative policies measured on the same folds and named "
+        "splits as the task's policy (<variant>.<metric>, <variant>.<split>.<metric>)"
     )
     splits: dict[str, SplitSpec] = Field(
-        default_factory=dict, description="named train/test splits by attribute values, e.g. interpolation"
+        default_factory=dict, description="named train/test splits by attribute values, e.g. interpolation; "
+        "each is run for the task's policy and for every variant"
     )
     holdout: dict[str, list[AttrValue]] | None = Field(
         None,
-        description="attribute -> values: matching demonstrations are never learnt from; they are aligned "
-        "with the others and are the test executions of protocols such as online_adaptation",
+        description="attribute -> values: matching demonstrations are never learnt from nor aligned; they "
+        "are the test executions of protocols such as online_adaptation",
+    )
+    test_alignment: Literal["own_phase", "causal"] = Field(
+        "own_phase",
+        description="with align: how a test demonstration (never part of the alignment, which is fitted on "
+        "each fold's training demonstrations) is placed on the common phase: own_phase (its own recorded "
+        "phase) or causal (each sample at the phase that open-end DTW of the samples before it onto the "
+        "reference gives, as a robot could estimate it online)",
     )
     options: dict[str, AttrValue | list[AttrValue]] = Field(
         default_factory=dict, description="settings of protocols that need them (see the protocol's docs; "
@@ -132,14 +198,20 @@ class EvaluateSpec(_Strict):
         """
         problems: list[tuple[tuple[Any, ...], str]] = []
         fn = protocols.get(self.protocol)
-        if fn is None:
+        if fn is None and self.protocol != "none":
             return problems
         uses = getattr(fn, "uses", None)
+        if self.protocol == "none":
+            uses = frozenset()
         if uses is not None:
-            for key in ("test", "test_fraction", "stratify", "variants", "splits"):
+            for key in _CHECKED:
                 value = getattr(self, key)
                 given = key in self.model_fields_set and value is not None and value != {} and value != []
-                if given and key not in uses:
+                if given and key not in uses and self.protocol == "none":
+                    problems.append((("evaluate", key), f"protocol 'none' runs no evaluation, so {key!r} "
+                                     "would be ignored; remove it or choose a protocol"
+                                     f"{_where_used(key, protocols)}"))
+                elif given and key not in uses:
                     problems.append((("evaluate", key),
                                      f"protocol {self.protocol!r} does not use {key!r}; remove it (it would "
                                      f"be ignored){_where_used(key, protocols)}"))
@@ -151,10 +223,17 @@ class EvaluateSpec(_Strict):
                                          "demonstrations, so it would be ignored"))
         from lfdkit.evaluation import option_problems
 
+        if self.protocol == "none" and self.options:
+            problems.append((("evaluate", "options"), "protocol 'none' runs no evaluation, so 'options' would "
+                             "be ignored; remove it or choose a protocol"))
         problems += option_problems(self.protocol, self.options, protocols)
         for name, split in self.splits.items():
             problems += _split_overlap(name, split)
         return problems
+
+
+#: ``evaluate`` settings a protocol must declare (``uses``) to be given them.
+_CHECKED = ("test", "test_fraction", "stratify", "variants", "splits", "metrics", "test_alignment")
 
 
 def _where_used(key: str, protocols: dict[str, Any]) -> str:
@@ -209,10 +288,17 @@ class TaskSpec(_Strict):
         default_factory=list, description="adaptation operators applied in order to the learnt policy"
     )
     execute: Component("backend") | None = Field(None, description="robot backend that executes the policy")  # type: ignore[valid-type]
+    orientation_outputs: list[OrientationOutputSpec] = Field(
+        default_factory=list, description="rotations recorded as quaternion channels, learnt as tangent outputs "
+                                          "NAME_tx, NAME_ty, NAME_tz at the training mean (docs/orientation.md)"
+    )
     evaluate: EvaluateSpec = Field(default_factory=EvaluateSpec, description="evaluation of the policy")
     report: ReportSpec = Field(default_factory=ReportSpec, description="plots and report options")
 
     _source_path: Path | None = PrivateAttr(None)
+    #: the formatted lines of :meth:`warnings` (``FILE:LINE:COL: field: warning: ...``), set by
+    #: ``load_task_file``
+    _warning_lines: list[str] = PrivateAttr(default_factory=list)
 
     @field_validator("name")
     @classmethod
@@ -261,6 +347,17 @@ class TaskSpec(_Strict):
         """Folder relative paths in the task are resolved against (the task file's folder)."""
         return self._source_path.parent if self._source_path else Path.cwd()
 
+    def warnings(self) -> list[tuple[tuple[Any, ...], str]]:
+        """What is valid but probably not what was meant, as (location, message) pairs: an
+        adaptation's optional ``task_warnings(task, position) -> [(loc, message)]`` (loc relative
+        to ``adapt[position]``), e.g. via-points that can only make a one-sample spike."""
+        found: list[tuple[tuple[Any, ...], str]] = []
+        for i, spec in enumerate(self.adapt):
+            check = getattr(spec, "task_warnings", None)
+            if check is not None:
+                found += [(("adapt", i, *loc), msg) for loc, msg in check(self, i)]
+        return found
+
     def check(self) -> list[tuple[tuple[Any, ...], str]]:
         """Cross-field problems as (location, message) pairs."""
         from lfdkit.evaluation import PROTOCOLS
@@ -299,7 +396,15 @@ class TaskSpec(_Strict):
         if self.evaluate.protocol == "train_test" and self.evaluate.test is not None and not self.evaluate.test:
             problems.append((("evaluate", "test"), "empty list of test demonstrations"))
         problems += self.evaluate.check(PROTOCOLS)
-        if not problems:
+        problems += _orientation_problems(self)
+        if (self.align is None and "test_alignment" in self.evaluate.model_fields_set
+                and self.evaluate.test_alignment == "causal"):
+            problems.append((("evaluate", "test_alignment"), "causal places test demonstrations on the phase of "
+                             "an alignment; this task has no 'align' section (without one, test "
+                             "demonstrations are at their own phase)"))
+        # the kernels, sizes and components are checked against the inputs and outputs, so only
+        # when those are sound (whatever else is wrong, so that one pass reports everything)
+        if not any(loc[:1] in (("inputs",), ("outputs",)) for loc, _ in problems):
             from lfdkit.spec.kernelcheck import kernel_problems
 
             problems += kernel_problems(self.policy, self.inputs, outputs=self.outputs, adapt=self.adapt)
@@ -311,6 +416,10 @@ class TaskSpec(_Strict):
                 check = getattr(spec, "task_problems", None)
                 if check is not None:
                     problems += [((section, *loc), msg) for loc, msg in check(self)]
+            for i, spec in enumerate(self.adapt):
+                check = getattr(spec, "task_problems", None)
+                if check is not None:
+                    problems += [(("adapt", i, *loc), msg) for loc, msg in check(self)]
             if self.derivatives is not None:
                 from lfdkit.spec.kernelcheck import derivative_problems
 

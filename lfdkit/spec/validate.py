@@ -23,6 +23,15 @@ def _adapter(kind: str) -> TypeAdapter:
     return TypeAdapter(Component(kind))
 
 
+def _show(value: Any, limit: int = 80) -> str:
+    """``repr(value)``, shortened in the middle when longer than ``limit`` characters (a value
+    in a task file may be a 4000-digit number or a long text; one line must stay readable)."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit // 2]}...{text[-10:]} ({len(text)} characters)"
+
+
 def _message(err: dict[str, Any]) -> str:
     """A user-facing message for one pydantic error."""
     etype: str = err["type"]
@@ -32,7 +41,7 @@ def _message(err: dict[str, Any]) -> str:
         kind = ctx.get("kind", etype.removeprefix("lfdkit_component_"))
         names = get_registry().names(kind)
         if not isinstance(value, dict):
-            return f"expected a {kind} mapping with a 'type' key (one of: {', '.join(names)}), got {value!r}"
+            return f"expected a {kind} mapping with a 'type' key (one of: {', '.join(names)}), got {_show(value)}"
         if "type" not in value:
             return f"missing 'type' of this {kind}; installed {kind} types: {', '.join(names)}"
         return unknown_type_message(kind, value["type"], names)
@@ -41,18 +50,18 @@ def _message(err: dict[str, Any]) -> str:
 
         if isinstance(value, OutOfScopeName):
             return f"{str(value)!r} {value.problem}: a nested kernel's active_dims index its parent's columns"
-        return f"{value!r} is neither a column number nor the name of a task input (see 'inputs')"
+        return f"{_show(value)} is neither a column number nor the name of a task input (see 'inputs')"
     if etype == "extra_forbidden":
         return "unknown key"
     if etype == "missing":
         return "required field is missing"
     if etype == "finite_number":
-        return f"must be a finite number, got {value!r}"
+        return f"must be a finite number, got {_show(value)}"
     msg = err["msg"]
     if etype in ("greater_than", "greater_than_equal", "less_than", "less_than_equal", "literal_error"):
-        return f"{msg}, got {value!r}"
+        return f"{msg}, got {_show(value)}"
     if (etype.endswith("_type") or etype.endswith("_parsing")) and not isinstance(value, (dict, list)):
-        return f"{msg}, got {value!r}"
+        return f"{msg}, got {_show(value)}"
     return msg
 
 
@@ -160,21 +169,153 @@ def validate_component(kind: str, mapping: Any) -> Any:
 
 
 def load_task_file(path: str | Path) -> Any:
-    """Load and validate a task file; a :class:`SpecError` lists every problem."""
+    """Load and validate a task file; a :class:`SpecError` lists every problem, sorted by position.
+
+    Everything knowable is reported in one pass: the schema errors of every field, and the
+    task-level checks (metric and protocol names, protocol settings and options, kernels
+    against the inputs, via-point widths, components' ``task_problems``) on the parts of the
+    task that are valid. Where schema errors were found, the offending values are set aside
+    (:func:`_set_aside`) and the checks run on the rest; a check that depends on a part set
+    aside is skipped (:data:`_DEPENDS`), since its verdict would be about a value the file does
+    not hold. A YAML syntax error or a duplicate key stops at the YAML stage (the structure, or
+    which value was meant, is unknown); so does a missing or unusable required section (``name``,
+    ``outputs``, ``demonstrations``, ``policy``) for the task-level checks.
+    """
     from lfdkit.spec.task import TaskSpec
 
     source = load_yaml(path)
     if not isinstance(source.data, dict):
         raise SpecError([f"{source.path}:1:1: (top level): a task file must be a mapping of keys to values"])
+    found: list[tuple[int, int, str]] = []
     try:
         task = TaskSpec.model_validate(source.data)
+        aside: list[tuple[Any, ...]] = []
     except ValidationError as exc:
-        raise SpecError(format_errors(exc, source.data, source)) from None
-    task._source_path = Path(path).resolve()
-    problems = task.check()
-    if problems:
-        raise SpecError([_locate_problem(source, loc, msg) for loc, msg in problems])
+        found += _positioned_errors(exc, source.data, source)
+        task, aside = _set_aside(TaskSpec, source.data, exc)
+    if task is not None:
+        task._source_path = Path(path).resolve()
+        problems = [(loc, msg) for loc, msg in task.check() if not _depends_on(loc, aside)]
+        found += [(*source.position(loc)[:2], _locate_problem(source, loc, msg)) for loc, msg in problems]
+    if found:
+        raise SpecError([text for *_, text in sorted(found, key=lambda f: (f[0], f[1]))])
+    # valid, but probably not what was meant: ``lfdkit validate`` / ``run`` print these lines
+    task._warning_lines = [_locate_problem(source, loc, f"warning: {msg}") for loc, msg in task.warnings()]
     return task
+
+
+def _positioned_errors(exc: ValidationError, data: Any, source: YamlSource) -> list[tuple[int, int, str]]:
+    """(line, column, line of :func:`format_errors`) per problem in ``exc``."""
+    out = []
+    for err in _select_errors(data, exc.errors(include_url=False)):
+        loc = tuple(err["loc"])
+        line, col, dotted = source.position(loc, key=err["type"] == "extra_forbidden")
+        out.append((line, col, f"{source.path}:{line}:{col}: {dotted}: {_message(err)}"))
+    return out
+
+
+#: Rounds of :func:`_set_aside` (each sets aside at least one more value).
+_MAX_ROUNDS = 50
+
+
+def _set_aside(model: Any, data: dict[str, Any], exc: ValidationError) -> tuple[Any, list[tuple[Any, ...]]]:
+    """The task validated from ``data`` without the values that make it invalid, and where those were.
+
+    An unknown key is dropped (the model never reads it, so nothing depends on it and it is not
+    listed). Any other invalid value is removed at the nearest mapping key above it, so that its
+    field takes its default; a value a required field then misses takes its enclosing mapping
+    with it, and so on up. Returns ``(None, ...)`` when a required top-level section had to go
+    (nothing task-wide can then be checked). The removed locations are returned (in the user's
+    data) so that checks depending on them are skipped.
+    """
+    import copy
+
+    data = copy.deepcopy(data)
+    aside: list[tuple[Any, ...]] = []
+    for _ in range(_MAX_ROUNDS):
+        removed = False
+        for err in _select_errors(data, exc.errors(include_url=False)):
+            loc = tuple(err["loc"])
+            if err["type"] != "extra_forbidden":
+                loc = _mapping_key(data, loc, err["type"] == "missing")
+                if not loc:
+                    return None, aside
+            if _remove(data, loc):
+                removed = True
+                if err["type"] != "extra_forbidden":
+                    aside.append(loc)
+        if not removed:
+            return None, aside
+        try:
+            return model.model_validate(data), aside
+        except ValidationError as again:
+            exc = again
+    return None, aside
+
+
+def _mapping_key(data: Any, loc: tuple[Any, ...], missing: bool) -> tuple[Any, ...]:
+    """The longest prefix of ``loc`` that ends at a key present in a mapping of ``data`` (for a
+    missing field: of the mapping that misses it, at its own key); ``()`` for the top level."""
+    if missing:
+        loc = loc[:-1]
+    path: list[Any] = []
+    best: tuple[Any, ...] = ()
+    node = data
+    for elem in loc:
+        if isinstance(node, dict) and elem in node:
+            path.append(elem)
+            best = tuple(path)
+            node = node[elem]
+        elif isinstance(node, list) and isinstance(elem, int) and 0 <= elem < len(node):
+            path.append(elem)
+            node = node[elem]
+        else:
+            break
+    return best
+
+
+def _remove(data: Any, loc: tuple[Any, ...]) -> bool:
+    """Delete the mapping key at ``loc`` from ``data``; whether it was there."""
+    node = data
+    for elem in loc[:-1]:
+        try:
+            node = node[elem]
+        except (KeyError, IndexError, TypeError):
+            return False
+    if isinstance(node, dict) and loc and loc[-1] in node:
+        del node[loc[-1]]
+        return True
+    return False
+
+
+#: Which task-level checks depend on which sections: a problem located under a key (the longest
+#: that matches) is reported only when nothing under the listed sections was set aside (nor
+#: anything inside or above the problem's own location). ``()`` stands for any section: checks
+#: of plugin components (``execute``, ``align``, ``demonstrations``) may read the whole task.
+_DEPENDS: dict[tuple[Any, ...], tuple[tuple[Any, ...], ...]] = {
+    ("name",): (),
+    ("inputs",): (("inputs",),),
+    ("outputs",): (("outputs",),),
+    ("evaluate",): (("evaluate", "protocol"), ("align",)),
+    ("evaluate", "variants"): (("evaluate", "protocol"), ("inputs",), ("outputs",)),
+    ("orientation_outputs",): (("outputs",), ("align",), ("adapt",), ("derivatives",)),
+    ("derivatives",): (("inputs",), ("outputs",), ("policy",)),
+    ("policy",): (("inputs",), ("outputs",), ("derivatives",)),
+    ("adapt",): (("inputs",), ("outputs",)),
+}
+
+
+def _depends_on(loc: tuple[Any, ...], aside: list[tuple[Any, ...]]) -> bool:
+    """Whether the problem at ``loc`` depends on a value set aside (see :data:`_DEPENDS`)."""
+    if not aside:
+        return False
+    for a in aside:
+        n = min(len(a), len(loc))
+        if tuple(a[:n]) == tuple(loc[:n]):
+            return True
+    keys = [k for k in _DEPENDS if tuple(loc[:len(k)]) == k]
+    deps = _DEPENDS[max(keys, key=len)] if keys else ((),)
+    return any(tuple(a[:len(d)]) == d for d in deps for a in aside)
 
 
 def _locate_problem(source: YamlSource, loc: tuple[Any, ...], msg: str) -> str:

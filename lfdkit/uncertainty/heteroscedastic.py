@@ -28,8 +28,19 @@ Fitting (Algorithm 4), per output, on the unique inputs ``x_i`` (``a_i`` replica
    ``tol_mean`` (relative to each output's std) and the RMS relative change of the predictive
    standard deviation below ``tol_cov``, or ``max_iter`` iterations.
 
-The textbook version (``bias_correction=False``: ``z = log v`` with a learnt homoscedastic noise
-on z, no replicate averaging) underestimates the noise: ``E[log chi^2_1] = log 1 - 1.27``.
+Why the bias correction, and which bias (derivation; issue 9): (6.54) feeds the current
+predictive variance ``sigma^2`` back into the estimate, ``v = 1/2 ((y - mu)^2 + sigma^2)``. With
+a single sample, ``(y - mu)^2 ~ sigma_r^2 chi^2_1``. The textbook loop (``bias_correction=False``:
+``z = log v``, one z per sample, a learnt homoscedastic noise on z) sets the next ``sigma^2`` to
+about ``exp E[z]``, so it settles where ``sigma^2 = c sigma_r^2`` with
+
+    c = exp E[log((chi^2_1 + c) / 2)]  ~= 0.655   (:func:`textbook_fixed_point`)
+
+i.e. ``sigma_r^2`` 34% and ``sigma_r`` 19% low - not ``E[log chi^2_1] = -1.27`` (the bias of
+``log (y - mu)^2`` alone, without the ``sigma^2`` term of 6.54). lfdkit subtracts
+``b(nu) = E[log(1/2 (chi^2_nu / nu + 1))]`` (:func:`log_variance_moments`; ``b(1) = -0.160``),
+the bias at ``sigma^2 = sigma_r^2``, which makes ``sigma_r^2`` itself the fixed point:
+``exp(E[log((chi^2_nu / nu + c) / 2)] - b(nu)) = c`` at ``c = 1``.
 
 Predictive distribution: ``"gaussian"`` — ``N(mu*, latent_var + sigma_r^2)`` (6.41);
 ``"student_t"`` — the task uncertainty ``sigma_r^2(x*)`` is itself estimated from a few
@@ -43,6 +54,14 @@ degrees of freedom. The variance of the mean added to the squared scale is at le
 demonstration are correlated along the phase, so its mean is known no better than a mean of
 ``a`` draws: the classical t prediction interval ``s^2 (1 + 1/a)``). The prediction carries ``dof`` and ``scale`` and evaluates ``logpdf`` /
 ``interval`` exactly; ``var`` stays the Gaussian (6.41) variance.
+
+These degrees of freedom rest on replicates: with one sample at an input (``nu = 1``) the
+sampling variance is ``psi'(1/2) = pi^2 / 2`` and ``dof = 1``, a Cauchy 7 Gaussian standard
+deviations wide at 95% (issue 9). So the Student-t (unless ``dof`` is fixed) is used only on a
+replicated design, at least :data:`MIN_REPLICATED_FRACTION` of the samples at inputs with two or
+more, and even then the Gaussian (``dof = inf``) at test inputs whose nearest training input
+has one sample; otherwise the predictive is the Gaussian (6.41). ``fit_info["predictive"]``
+says which, ``fit_info["predictive_reason"]`` why (:func:`predictive_choice`).
 
 Units: as :class:`~lfdkit.policies.gp.GPPolicy` (``normalize_y``); ``sigma_r^2`` is in output
 units squared.
@@ -69,7 +88,9 @@ from lfdkit.gp.optimize import OptimResult, combine_results, maximize
 from lfdkit.persist import saves_input_schema
 from lfdkit.gp.params import DTYPE, Parameter
 from lfdkit.gp.replication import find_replicates
-from lfdkit.policies.gp import GPPolicy, Prediction, output_fit_info, summed_fit_info
+from lfdkit.gp.threads import small_problem_threads
+from lfdkit.gp.scaling import standardise_outputs
+from lfdkit.policies.gp import GPPolicy, Prediction, fit_warnings, output_fit_info, summed_fit_info
 from lfdkit.uncertainty.correlation import WhiteCorrelation
 
 LOG_2PI = float(np.log(2.0 * np.pi))
@@ -83,12 +104,33 @@ def log_variance_moments(nu: float) -> tuple[float, float]:
     At the fixed point of Algorithm 4 the predictive variance in (6.54) is about ``sigma_r^2`` and
     the replicate-averaged squared residual about ``sigma_r^2 chi^2_nu / nu``; so
     ``log v - mean`` is an unbiased estimate of ``log sigma_r^2`` with the returned variance.
+    The mean is the bias correction ``b(nu)`` (``b(1) = -0.160``); with it, ``sigma_r^2`` is
+    the fixed point of the loop, where without it the loop settles at ``0.655 sigma_r^2``
+    (:func:`textbook_fixed_point`; derivation in the module docstring).
     """
     dist = st.chi2(nu)
     g = lambda x: np.log(0.5 * (x / nu + 1.0))  # noqa: E731
     m = float(dist.expect(g, epsabs=1e-10, limit=200))
     v = float(dist.expect(lambda x: (g(x) - m) ** 2, epsabs=1e-10, limit=200))
     return m, v
+
+
+def textbook_fixed_point(nu: float = 1.0, tol: float = 1e-12) -> float:
+    """Ratio ``c = sigma^2 / sigma_r^2`` where the uncorrected loop of (6.54) settles (derivation
+    in the module docstring): the fixed point of ``c = exp E[log((chi^2_nu / nu + c) / 2)]``,
+    about 0.655 for ``nu = 1`` (the textbook loop, one sample per z). The expectation by
+    200-point generalised Gauss-Laguerre quadrature (``chi^2_nu = 2 t``, weight
+    ``t^(nu/2 - 1) e^-t``; the integrand is smooth for ``c > 0``), then the iteration, which
+    contracts (its slope ``E[c / (chi^2_nu / nu + c)]`` is below 1)."""
+    t, w = sp.roots_genlaguerre(200, nu / 2 - 1)
+    w = w / sp.gamma(nu / 2)
+    c = 1.0
+    for _ in range(500):
+        c_new = math.exp(float(np.sum(w * np.log(0.5 * (2 * t / nu + c)))))
+        if abs(c_new - c) < tol:
+            return c_new
+        c = c_new
+    return c
 
 
 def _sample_log_variance_moments(nu: float) -> tuple[float, float]:
@@ -108,6 +150,42 @@ def inverse_trigamma(y: np.ndarray) -> np.ndarray:
     return np.exp(u)
 
 
+#: smallest share of the training samples at replicated inputs (>= 2 samples) for which the
+#: Student-t predictive is used with degrees of freedom from the replicate counts
+MIN_REPLICATED_FRACTION = 0.5
+
+
+def predictive_choice(counts: np.ndarray, predictive: str, dof: float | None) -> tuple[str, str]:
+    """Which predictive a fitted policy uses, ``"student_t"`` or ``"gaussian"``, and why.
+
+    ``counts`` (n,) are the numbers of samples at the unique training inputs. The Student-t's
+    degrees of freedom come from the replicate count ``a`` of the nearest training input
+    (``Var log sigma^2 >= psi'((a - 1) / 2)``); with one sample (``nu = 1``) that is
+    ``psi'(1/2) = pi^2 / 2`` and ``dof = 1``: a Cauchy, 7 Gaussian standard deviations wide at
+    95%, on any unreplicated design (issue 9). So, unless ``dof`` fixes the degrees of freedom,
+    the Student-t needs a replicated design: at least :data:`MIN_REPLICATED_FRACTION` of the
+    samples at inputs with ``a >= 2``; otherwise the predictive is the Gaussian (6.41). Even on
+    a replicated design, a test input whose nearest training input has one sample gets the
+    Gaussian (``dof = inf``) there.
+    """
+    if predictive == "gaussian":
+        return "gaussian", "predictive: gaussian (6.41) in the settings"
+    if dof is not None:
+        return "student_t", f"Student-t with the fixed dof = {dof:g}"
+    counts = np.asarray(counts)
+    N = int(counts.sum())
+    frac = float(counts[counts >= 2].sum()) / max(N, 1)
+    if frac == 0.0:
+        return "gaussian", ("no replicated inputs (one sample at each of the training inputs): the Student-t "
+                            "degrees of freedom come from replicate counts and cannot be estimated; "
+                            "Gaussian (6.41)")
+    if frac < MIN_REPLICATED_FRACTION:
+        return "gaussian", (f"{frac:.0%} of the samples at replicated inputs (< {MIN_REPLICATED_FRACTION:.0%}): "
+                            "too few replicates to estimate the Student-t degrees of freedom; Gaussian (6.41)")
+    return "student_t", (f"{frac:.0%} of the samples at replicated inputs: Student-t, dof from the replicate "
+                         "count of the nearest training input (Gaussian where that input has one sample)")
+
+
 # ---------------------------------------------------------------------------- prediction
 @dataclass
 class HeteroscedasticPrediction(Prediction):
@@ -121,7 +199,8 @@ class HeteroscedasticPrediction(Prediction):
         task_var: (n*, m) task uncertainty sigma_r^2(x*) (log-normal mean, 6.56).
         log_task_var: (n*, m) mean of log sigma_r^2(x*), ``mu_z``.
         log_task_var_var: (n*, m) variance of log sigma_r^2(x*) used for the Student-t.
-        dof: (n*, m) Student-t degrees of freedom, or ``None`` for the Gaussian predictive.
+        dof: (n*, m) Student-t degrees of freedom (``inf``: Gaussian at that point), or ``None``
+            for the Gaussian predictive (see :func:`predictive_choice`).
         scale: (n*, m) Student-t scale (std of the Gaussian part when ``dof`` is None).
     """
 
@@ -159,7 +238,8 @@ class MostLikelyHeteroscedastic:
         tol_cov: tolerance on the RMS relative change of the predictive standard deviation.
         bias_correction: replicate-averaged, bias-corrected log-variance (see the module);
             ``False``: the textbook estimate.
-        predictive: ``"student_t"`` or ``"gaussian"``.
+        predictive: ``"student_t"`` or ``"gaussian"``; the Student-t falls back to the Gaussian
+            on an unreplicated design (:func:`predictive_choice`, recorded in ``fit_info``).
         dof: fixed Student-t degrees of freedom (``None``: from the log-variance uncertainty).
         nugget: fixed white noise variance added to ``k_r`` with the white correlation
             (standardised units); with the SE correlation a white noise is learnt instead
@@ -403,43 +483,54 @@ class HeteroscedasticGPPolicy:
         reps = find_replicates(X)
         self._reps = reps
         Xu, inv, counts = reps.unique, reps.inverse, reps.counts
-        self._y_mean = Y.mean(0) if self.base.normalize_y else np.zeros(m)
-        sd = Y.std(0)
-        self._y_std = np.where(sd > 0, sd, 1.0) if self.base.normalize_y else np.ones(m)
+        # scale-aware, as the GP policies (an output whose variances float64 cannot hold: DataError)
+        self._y_mean, self._y_std = standardise_outputs(Y, self.base.normalize_y)
         rng = np.random.default_rng(self.base.seed)
         self._zgps, self._white, self._corr_gps, self._corr_gps_prev = [], None, None, None
 
-        # step 1: a standard GP
-        hom = self._gp_policy(self.base.noise, False).fit(X, Y)
-        self._hom = hom  # its fitted kernels start the heteroscedastic fits
-        p = hom.predict(Xu)
-        mu, var = p.mean, p.var
-        nu = np.maximum(counts - 1, 1).astype(np.float64)
-        self._nu_u = nu
-        self._a_u = counts.astype(np.float64)
-        history = []
-        converged = False
-        for it in range(self.model.max_iter):
-            sr2_u = self._fit_log_variance(Xu, inv, counts, nu, mu, var, rng)
-            self._fit_mean(X, Y, sr2_u[inv], rng)
-            p = self._predict_gauss(Xu)
-            mu_new, var_new = p.mean, p.var
-            dm = float(np.max(np.sqrt(np.mean((mu_new - mu) ** 2, 0)) / self._y_std))
-            ds = float(np.max(np.sqrt(np.mean((np.sqrt(var_new) - np.sqrt(var)) ** 2, 0))
-                              / np.sqrt(np.mean(var, 0))))
-            history.append({"iteration": it + 1, "mean_change": dm, "sd_change": ds})
-            mu, var = mu_new, var_new
-            if dm < self.model.tol_mean and ds < self.model.tol_cov:
-                converged = True
-                break
+        # small matrices: threads only cost time (the SE correlation factorises all N samples)
+        with small_problem_threads(reps.n if self.model.correlation.is_white else N):
+            # step 1: a standard GP
+            hom = self._gp_policy(self.base.noise, False).fit(X, Y)
+            self._hom = hom  # its fitted kernels start the heteroscedastic fits
+            p = hom.predict(Xu)
+            mu, var = p.mean, p.var
+            nu = np.maximum(counts - 1, 1).astype(np.float64)
+            self._nu_u = nu
+            self._a_u = counts.astype(np.float64)
+            history = []
+            converged = False
+            for it in range(self.model.max_iter):
+                sr2_u = self._fit_log_variance(Xu, inv, counts, nu, mu, var, rng)
+                self._fit_mean(X, Y, sr2_u[inv], rng)
+                p = self._predict_gauss(Xu)
+                mu_new, var_new = p.mean, p.var
+                dm = float(np.max(np.sqrt(np.mean((mu_new - mu) ** 2, 0)) / self._y_std))
+                ds = float(np.max(np.sqrt(np.mean((np.sqrt(var_new) - np.sqrt(var)) ** 2, 0))
+                                  / np.sqrt(np.mean(var, 0))))
+                history.append({"iteration": it + 1, "mean_change": dm, "sd_change": ds})
+                mu, var = mu_new, var_new
+                if dm < self.model.tol_mean and ds < self.model.tol_cov:
+                    converged = True
+                    break
         self._fitted = True
         outputs = self._output_fit_info(len(history))
-        self.fit_info = {"N": N, "n_unique": reps.n, "iterations": len(history), "converged": converged,
+        self.fit_info = {"N": N, "n_unique": reps.n, "n_snapped": reps.snapped, "iterations": len(history), "converged": converged,
                          "history": history, "optimized": self.base.optimize,
                          **summed_fit_info([o["mean_gp"] for o in outputs]), "outputs": outputs,
                          "fit_time_s": time.perf_counter() - t0,
-                         "correlation": self.model.correlation.to_spec()}
+                         "correlation": self.model.correlation.to_spec(),
+                         **self._predictive_info()}
+        self.fit_info["warnings"] = fit_warnings(self.fit_info)  # hyperparameters at a bound
         return self
+
+    def _predictive_info(self) -> dict[str, Any]:
+        """fit_info entries: the predictive used (``predictive``), why (``predictive_reason``) and
+        the share of the samples at replicated inputs (``replicated_fraction``)."""
+        mode, reason = predictive_choice(self._a_u, self.model.predictive, self.model.dof)
+        a = self._a_u
+        return {"predictive": mode, "predictive_reason": reason,
+                "replicated_fraction": float(a[a >= 2].sum() / a.sum())}
 
     def _output_fit_info(self, iterations: int) -> list[dict[str, Any]]:
         """Per output, the fit info of :func:`lfdkit.policies.gp.output_fit_info` (optimiser
@@ -636,6 +727,7 @@ class HeteroscedasticGPPolicy:
         mean = np.empty((ns, m))
         lvar = np.empty((ns, m))
         nvar = np.empty((ns, m))
+        wvar = np.empty((ns, m))
         lcov = np.empty((m, ns, ns)) if full_cov else None
         cov = np.empty((m, ns, ns)) if full_cov else None
         C = self.model.correlation(Xs) if full_cov else None
@@ -650,7 +742,9 @@ class HeteroscedasticGPPolicy:
                 sd = np.sqrt(sr2[:, j])
                 lcov[j] = c * s2
                 cov[j] = lcov[j] + sd[:, None] * sd[None, :] * C + white * np.eye(ns)
-        return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov)
+            wvar[:, j] = white  # the correlated task noise sigma_r^2 is not white (via-points condition it)
+        return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov,
+                          white_var=wvar)
 
     def predict(self, Xs: np.ndarray, full_cov: bool = False) -> HeteroscedasticPrediction:
         """Predictive distribution of the policy (6.41)-(6.42) at Xs (n*, d).
@@ -672,28 +766,32 @@ class HeteroscedasticGPPolicy:
         task_var = np.exp(mz + 0.5 * vz)
         dof = scale = None
         s2z = vz
-        if self.model.predictive == "student_t":
+        mode, _ = predictive_choice(self._a_u, self.model.predictive, self.model.dof)
+        if mode == "student_t":
             Xu = self._reps.unique
             near = np.argmin(np.sum((Xs[:, None, :] - Xu[None, :, :]) ** 2, 2), 1)
-            nu_near = self._nu_u[near]
+            a = np.broadcast_to(self._a_u[near][:, None], mz.shape)
             if self.model.dof is not None:
                 alpha = np.full_like(mz, self.model.dof / 2)
             else:
-                # sampling variance of the log-variance estimate at the nearest unique input
-                s2z = vz + sp.polygamma(1, nu_near / 2)[:, None]
-                alpha = inverse_trigamma(s2z)
-            beta = np.exp(mz + sp.digamma(alpha))
-            dof = 2 * alpha
-            task_scale2 = beta / alpha
+                # sampling variance of the log-variance estimate at the nearest unique input; only
+                # where that input is replicated (a >= 2): at a single sample (nu = 1) it would
+                # be psi'(1/2) = pi^2/2 and give dof = 1, a Cauchy (issue 9) - Gaussian there
+                rep = a >= 2
+                s2z = np.where(rep, vz + sp.polygamma(1, np.maximum(a - 1, 1) / 2), vz)
+                alpha = np.where(rep, inverse_trigamma(np.where(rep, s2z, 1.0)), np.inf)
+            fin = np.isfinite(alpha)
+            af = np.where(fin, alpha, 1.0)
+            task_scale2 = np.exp(mz + sp.digamma(af)) / af  # beta / alpha
+            dof = 2 * alpha  # inf: Gaussian (6.41) at that point
             # uncertainty of the mean: at least the sampling variance of a mean of a replicates
             # (the deviations of one demonstration are correlated along the phase, which the
             # white model's latent variance ignores): the t prediction interval s^2 (1 + 1/a)
-            a = self._a_u[near][:, None]
             mean_var = np.where(a >= 2, np.maximum(g.latent_var, task_scale2 / a), g.latent_var)
-            scale = np.sqrt(task_scale2 + mean_var + (g.noise_var - task_var))
+            scale = np.where(fin, np.sqrt(task_scale2 + mean_var + (g.noise_var - task_var)), np.sqrt(g.var))
         return HeteroscedasticPrediction(
             mean=g.mean, var=g.var, latent_var=g.latent_var, noise_var=g.noise_var, cov=g.cov,
-            latent_cov=g.latent_cov, task_var=task_var, log_task_var=mz, log_task_var_var=s2z,
+            latent_cov=g.latent_cov, white_var=g.white_var, task_var=task_var, log_task_var=mz, log_task_var_var=s2z,
             dof=dof, scale=scale if scale is not None else np.sqrt(g.var))
 
     def __call__(self, Xs: np.ndarray) -> np.ndarray:
@@ -771,6 +869,10 @@ class HeteroscedasticGPPolicy:
         self._nu_u = np.asarray(arrays["nu_u"], dtype=np.float64)
         self._a_u = np.asarray(arrays["a_u"], dtype=np.float64)
         self._reps = find_replicates(X)
+        for key, a in (("nu_u", self._nu_u), ("a_u", self._a_u)):  # per unique input: counts >= 1
+            if a.shape != (self._reps.n,) or not (np.isfinite(a).all() and (a >= 1).all()):
+                raise DataError(f"{getattr(arrays, 'source', 'arrays.npz')}: array {key!r} must hold {self._reps.n} counts >= 1 "
+                                f"(one per unique input of 'X'), got shape {a.shape}")
         self._zgps, self._zbar = [], []
         for j, out in enumerate(meta["outputs"]):
             kz = build_kernel(out["z_kernel"])
@@ -801,4 +903,5 @@ class HeteroscedasticGPPolicy:
         self._sr2_train = sr2
         self._restore_mean(X, Y, sr2, kernels, noises)
         self.fit_info = dict(meta.get("fit_info", {}))
+        self.fit_info.update(self._predictive_info())  # what predict() uses (also for older saves)
         self._fitted = True

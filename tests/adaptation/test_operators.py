@@ -32,27 +32,34 @@ def data():
     return X, Y
 
 
+def _se(A, B, ls=0.2, var=1.0):
+    d = A[:, None, 0] - B[None, :, 0]
+    return var * np.exp(-0.5 * (d / ls) ** 2)
+
+
 def test_via_point_is_exact_gp_conditioning():
-    """A via-point (x_v, y_v, s2) on pi = f + eps is like one more training sample of f with noise
-    s2 + noise at x_v; away from x_v the policy keeps its noise: compare with a refitted GP."""
+    """A via-point (x_v, y_v, s2) on pi = f + eps conditions the latent f: it is one more
+    observation of f with noise s2 only (the white noise eps is not conditioned, and stays in
+    the predictive). Reference: the closed-form Gaussian conditioning in numpy."""
     X, Y = data()
     pol = gp_policy(X, Y)
-    xv, yv, s2 = np.array([[0.37]]), np.array([[0.8, np.nan]]), 1e-3
+    xv, yv, s2, noise = np.array([[0.37]]), 0.8, 1e-3, 0.01
     adapted = lfdkit.build("adaptation", {"type": "via_points", "variance": s2,
                                           "points": [{"input": 0.37, "output": [0.8, None]}]}).apply(pol)
     assert isinstance(adapted, ViaPointPolicy)
-    xs = np.array([[0.1], [0.3], [0.6]])
+    xs = np.array([[0.1], [0.3], [0.37], [0.6]])
     p = adapted.predict(xs, full_cov=True)
-    # reference: GP on the augmented data, per-sample extra noise s2 at the via-point
+    # f | data, via-point: GP regression on [X; x_v] with noise variances [noise..., s2]
     Xa = np.vstack([X, xv])
-    Ya = np.vstack([Y, [[0.8, 0.0]]])
-    nv = np.zeros((Xa.shape[0], 2))
-    nv[-1] = s2
-    ref = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se", "lengthscale": 0.2, "variance": 1.0},
-                                  "noise": 0.01, "optimize": False, "normalize_y": False}).fit(Xa, Ya, noise_var=nv)
-    r = ref.predict(xs, full_cov=True)
-    np.testing.assert_allclose(p.mean[:, 0], r.mean[:, 0], rtol=1e-7, atol=1e-9)
-    np.testing.assert_allclose(p.cov[0], r.cov[0], rtol=1e-6, atol=1e-9)
+    ya = np.append(Y[:, 0], yv)
+    Ka = _se(Xa, Xa) + np.diag(np.append(np.full(len(X), noise), s2))
+    Ksa = _se(xs, Xa)
+    mean = Ksa @ np.linalg.solve(Ka, ya)
+    cov_f = _se(xs, xs) - Ksa @ np.linalg.solve(Ka, Ksa.T)
+    np.testing.assert_allclose(p.mean[:, 0], mean, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(p.cov[0], cov_f + noise * np.eye(len(xs)), rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(p.latent_cov[0], cov_f, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(p.white_var[:, 0], noise)
     # output 1 was unconstrained (NaN): unchanged
     base = pol.predict(xs, full_cov=True)
     np.testing.assert_allclose(p.mean[:, 1], base.mean[:, 1], atol=1e-12)
@@ -68,7 +75,9 @@ def test_via_point_pulls_the_policy_and_leaves_the_original_untouched():
     loose = ViaPoints([[0.5]], [[1.5, 0.0]], variance=1e4).apply(pol)
     at = np.array([[0.5]])
     assert tight.predict(at).mean[0, 0] == pytest.approx(1.5, abs=1e-3)
-    assert tight.predict(at).var[0, 0] < 1e-6
+    # the smooth part is pinned; the white noise (0.01) is kept in the predictive
+    assert tight.predict(at).latent_var[0, 0] < 1e-6
+    assert tight.predict(at).var[0, 0] == pytest.approx(0.01, rel=1e-4)
     np.testing.assert_allclose(loose.predict(xs).mean, before.mean, atol=1e-4)
     after = pol.predict(xs)
     np.testing.assert_array_equal(after.mean, before.mean)

@@ -151,3 +151,59 @@ def test_spec_n_samples_must_be_at_least_two():
     with pytest.raises(lfdkit.errors.SpecError, match="n_samples"):
         lfdkit.build("aligner", {"type": "dtw", "n_samples": 1})
     assert lfdkit.build("aligner", {"type": "dtw", "n_samples": 2}).n_samples == 2
+
+
+# ------------------------------------------------------------- fitted alignment, new demonstrations
+
+@pytest.mark.parametrize("distance", ["euclidean", "tci"])
+def test_fit_on_training_demos_places_a_new_one_causally(distance):
+    ds = demos()
+    fitted = DTWAligner(reference=0, distance=distance).fit(ds[:3], ["x", "y"])
+    assert fitted.reference == "a" and [d.name for d in fitted.demos] == ["a", "b", "c"]
+    new = ds[3]  # progress 0.5 - 0.5 cos(pi u): the reference "a" has progress u = its phase
+    u = np.linspace(0.0, 1.0, len(new))
+    truth = 0.5 - 0.5 * np.cos(np.pi * u)
+    s = fitted.causal_phase(new)
+    assert s.shape == (len(new),) and s[0] == 0.0 and np.all(np.diff(s) >= 0) and s[-1] <= 1.0
+    assert np.max(np.abs(s - truth)) < 0.02
+    assert np.max(np.abs(new.phase - truth)) > 0.1  # its own phase is far off
+
+
+def test_causal_phase_of_a_sample_uses_only_the_samples_before_it():
+    ds = demos()
+    fitted = DTWAligner(reference=0).fit(ds[:3], ["x", "y"])
+    new = ds[3]
+    s = fitted.causal_phase(new)
+    for k in (1, 60, 150):
+        changed = {c: v.copy() for c, v in new.channels.items()}
+        for v in changed.values():
+            v[k:] = v[k:] * -3.0 + 7.0  # a different future from sample k on (the sample itself too)
+        s2 = fitted.causal_phase(new.replace(channels=changed))
+        np.testing.assert_array_equal(s2[:k + 1], s[:k + 1])
+        assert not np.array_equal(s2[k + 1:], s[k + 1:])
+
+
+def test_fitted_alignment_reports_its_reference_among_the_demos_it_was_given():
+    ds = demos()
+    a = DTWAligner(reference="medoid").fit(ds[:3], ["x", "y"])
+    b = DTWAligner(reference="medoid").align_with_info(ds, ["x", "y"])
+    assert a.reference in ("a", "b", "c")
+    info = a.info()
+    assert info == {"reference": a.reference, "distance": "euclidean", "channels": ["x", "y"]}
+    assert len(b.demos) == 4 and len(a.demos) == 3
+
+
+def test_causal_phase_onto_a_template_of_another_scale():
+    """A new demonstration 3 times as large as the reference: with the TCI, its path length so far
+    over the reference's runs 3 times ahead; onto a template of its own scale it is placed well."""
+    ds = demos()
+    fitted = DTWAligner(reference=0, distance="tci").fit(ds[:3], ["x", "y"])
+    new = warped_demo("big", lambda u: 0.5 - 0.5 * np.cos(np.pi * u), 220, 2.5, scale=3.0)
+    u = np.linspace(0.0, 1.0, len(new))
+    truth = 0.5 - 0.5 * np.cos(np.pi * u)
+    grid = np.linspace(0.0, 1.0, 200)
+    template = (grid, 3.0 * shape(grid))
+    onto_template = fitted.causal_phase(new, template)
+    onto_reference = fitted.causal_phase(new)
+    assert np.max(np.abs(onto_template - truth)) < 0.02
+    assert np.max(np.abs(onto_reference - truth)) > 0.3

@@ -66,7 +66,7 @@ def test_run_nan_in_demonstrations(task_file: Path, demo_dir: Path, tmp_path: Pa
 def test_run_missing_output_channel(task_file: Path, tmp_path: Path) -> None:
     task_file.write_text(task_file.read_text().replace("outputs: [x, y]", "outputs: [x, z]"))
     res = lfdkit_cli("run", str(task_file), "--out", str(tmp_path / "out"))
-    assert_user_error(res, "no channel or attribute 'z'")
+    assert_user_error(res, "lacks the channels or attributes of the task's output 'z'")
     assert not (tmp_path / "out").exists()
 
 

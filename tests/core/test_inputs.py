@@ -263,3 +263,19 @@ def test_predict_without_schema_names_the_column() -> None:
         policy.predict(None)
     with pytest.raises(DataError, match=r"query inputs have shape \(4, 1\), but the policy takes 3 input columns"):
         policy.predict(np.zeros(4))
+
+
+def test_missing_columns_names_every_se3_channel_in_one_message() -> None:
+    from lfdkit.data.demonstration import Demonstration
+
+    schema = InputSchema([Variable("phase"), Variable("pose", "se3"), Variable("h")])
+    t = np.linspace(0.0, 1.0, 5)
+    d = Demonstration("d", t, {"pose_rx": t, "pose_x": t, "x": t})
+    problems = schema.missing_columns(d, ["x", "y"])
+    assert len(problems) == 3
+    assert "pose_rx, pose_ry, pose_rz, pose_x, pose_y, pose_z" in problems[0]
+    assert "missing pose_ry, pose_rz, pose_y, pose_z" in problems[0]
+    assert problems[1:] == ["input 'h'", "output 'y'"]
+    full = Demonstration("f", t, {c: t for c in ["pose_rx", "pose_ry", "pose_rz", "pose_x", "pose_y", "pose_z", "x"]},
+                         attrs={"h": 1.0})
+    assert schema.missing_columns(full, ["x"]) == []

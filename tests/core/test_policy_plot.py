@@ -66,3 +66,13 @@ def test_plot_names_what_is_wrong(policy_dir: Path, tmp_path: Path, at: list[str
     with pytest.raises(LfdkitError, match=message.replace("|", r"\|")):
         plot_saved_policy(policy_dir, parse_at(at), tmp_path / "p.png")
     assert not (tmp_path / "p.png").exists()
+
+
+def test_cli_plot(policy_dir: Path, tmp_path: Path) -> None:
+    from lfdkit.cli import main
+
+    out = tmp_path / "cli.png"
+    assert main(["plot", str(policy_dir), "--at", "h=2", "--at", "side=right", "--out", str(out)]) == 0
+    assert out.is_file()
+    assert main(["plot", str(policy_dir), "--at", "h=2", "--out", str(tmp_path / "x.png")]) == 2
+    assert not (tmp_path / "x.png").exists()

@@ -87,7 +87,7 @@ def test_malformed_csv(tmp_path, text, match):
 def test_bad_sidecar(tmp_path):
     p = w(tmp_path, "# a: 1\nt,x\n0,1\n1,2\n")
     (tmp_path / "bad.json").write_text("{not json")
-    with pytest.raises(DataError, match=r"bad\.json: invalid JSON"):
+    with pytest.raises(DataError, match=r"bad\.json:1:2: invalid JSON"):
         read(p)
     (tmp_path / "bad.json").write_text('{"attrs": {"a": 2}}')
     with pytest.raises(DataError, match=r"attr 'a' is also given"):
@@ -106,7 +106,7 @@ def test_malformed_npz(tmp_path):
     with pytest.raises(DataError, match=r"x\.npz: demonstration 'x': channel 'x'.*sample 1"):
         read(p)
     np.savez(p, t=np.arange(3.0), x=np.array([1, {}, 2], dtype=object))
-    with pytest.raises(DataError, match=r"x\.npz: not a readable"):
+    with pytest.raises(DataError, match=r"x\.npz: array 'x': has dtype object \(Python objects"):
         read(p)
     np.savez(p, t=np.arange(3.0), x=np.arange(3.0), __attrs__=np.array("{oops"))
     with pytest.raises(DataError, match=r"x\.npz: entry '__attrs__': invalid JSON"):
@@ -241,3 +241,93 @@ def test_csv_with_a_byte_order_mark(tmp_path, meta):
 def test_csv_digit_separators_are_not_numbers(tmp_path, field, col):
     with pytest.raises(DataError, match=rf"bad\.csv:3:{col}: column 'x': cannot read '{field}' as a number"):
         read(w(tmp_path, f"t,x\n0,1\n1,{field}\n"))
+
+
+# ---------------------------------------------------------------- untrusted files (issue 12)
+def test_oversized_csv_metadata_value_names_the_file(tmp_path):
+    p = w(tmp_path, "# a: 1\n# n: " + "1" * 5000 + "\nt,x\n0,1\n1,2\n")
+    with pytest.raises(DataError, match=r"bad\.csv:2:1: metadata value is an integer of more than 400 digits$"):
+        read_csv(p)
+    deep = w(tmp_path, "# n: " + "[" * 5000 + "]" * 5000 + "\nt,x\n0,1\n1,2\n", "deep.csv")
+    assert read_csv(deep).attrs["n"] == "[" * 5000 + "]" * 5000  # not a scalar: kept as text
+
+
+def test_deep_or_huge_units_line_names_the_file(tmp_path):
+    p = w(tmp_path, '# units: {"x": ' + "[" * 5000 + "]" * 5000 + "}\nt,x\n0,1\n1,2\n")
+    with pytest.raises(DataError, match=r"bad\.csv:1:1: '# units:' must be a JSON object .*nests arrays"):
+        read_csv(p)
+    p = w(tmp_path, '# units: {"x": ' + "1" * 5000 + "}\nt,x\n0,1\n1,2\n")
+    with pytest.raises(DataError, match=r"bad\.csv:1:1: '# units:': an integer of more than 400 digits"):
+        read_csv(p)
+
+
+def test_sidecar_not_utf8_or_deep_names_the_sidecar(tmp_path):
+    p = w(tmp_path, "t,x\n0,1\n1,2\n")
+    (tmp_path / "bad.json").write_bytes(b'{"name": "caf\xe9"}')
+    with pytest.raises(DataError, match=r"bad\.json:1:14: byte 0xe9 is not UTF-8; a JSON sidecar"):
+        read_csv(p)
+    (tmp_path / "bad.json").write_text('{"attrs": ' + "[" * 5000 + "]" * 5000 + "}")
+    with pytest.raises(DataError, match=r"bad\.json:1:\d+: nested deeper than 64 levels; expected a JSON sidecar"):
+        read_csv(p)
+    (tmp_path / "bad.json").unlink()
+    (tmp_path / "bad.json").mkdir()
+    with pytest.raises(DataError, match=r"bad\.json: is a folder; expected a JSON sidecar"):
+        read_csv(p)
+
+
+def test_csv_that_is_a_fifo_is_refused(tmp_path):
+    import os
+    import threading
+
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs here")
+    os.mkfifo(tmp_path / "pipe.csv")
+    box = {}
+
+    def target():
+        try:
+            read_csv(tmp_path / "pipe.csv")
+        except DataError as exc:
+            box["error"] = str(exc)
+
+    thread = threading.Thread(target=target, daemon=True)  # the old code waited for a writer for ever
+    thread.start()
+    thread.join(10)
+    assert not thread.is_alive(), "read_csv waits on a FIFO"
+    assert box["error"] == f"{tmp_path / 'pipe.csv'}: is a FIFO (named pipe); expected an lfdkit demonstration CSV file (a regular file)"
+
+
+@pytest.mark.parametrize("text", [
+    "root:$6$SECRETHASH$xyz:19000:0:99999:7:::\ndaemon:*:19000:0:99999:7:::\n",
+    "#!/bin/sh SECRETHASH\necho hi\n",
+    "# SECRETHASH: 1\n# SECRETHASH: 2\nt,x\n",
+    "SECRETHASH\n",
+    "t,x\n0,SECRETHASH\n",
+    "t,x,x\n0,1,1\n",
+    "t,SECRETHASH\n0,1,2\n",
+])
+def test_errors_do_not_echo_files_that_are_not_csv(tmp_path, text):
+    p = w(tmp_path, text, name="shadow")  # e.g. a glob into /etc with format: csv
+    with pytest.raises(DataError) as info:
+        read(p, format="csv")
+    msg = str(info.value)
+    assert msg.startswith(f"{p}:") and "SECRETHASH" not in msg and "19000" not in msg, msg
+
+
+def test_csv_named_files_still_quote_plain_names(tmp_path):
+    with pytest.raises(DataError, match=r"the header has no 't' column .*; columns: \['time', 'x'\]"):
+        read_csv(w(tmp_path, "time,x\n0,1\n1,2\n"))
+    with pytest.raises(DataError, match=r"bad\.csv:1:1: the header has no 't' column \(sample times in s; the "
+                                        r"header is the first line that is not '#' metadata\); expected an lfdkit"):
+        read_csv(w(tmp_path, "root:$6$x:1:2,b\n0,1\n"))
+
+
+def test_many_header_columns_are_checked_in_linear_time(tmp_path):
+    import time
+
+    names = ",".join(f"c{i}" for i in range(100_000))
+    p = w(tmp_path, f"t,{names},c5\n")
+    start = time.perf_counter()
+    with pytest.raises(DataError, match=r"bad\.csv:1:\d+: column 'c5' appears twice \(also column 7\)"):
+        read_csv(p)
+    assert time.perf_counter() - start < 5  # header.index per column was quadratic (minutes)

@@ -46,3 +46,16 @@ def test_bounds_are_respected():
     gp.set_data(X, y)
     maximize(gp.objective, gp.parameters())
     assert 0.8 - 1e-12 <= float(gp.kernel.lengthscale.numpy()) <= 5.0
+
+
+def test_bound_hits_names_free_parameters_at_their_bounds():
+    from lfdkit.gp.optimize import bound_hits
+    from lfdkit.gp.params import Parameter
+
+    at_hi = Parameter(0.283, bounds=(1e-5, 0.283))
+    at_lo = Parameter([1e-5, 0.5], bounds=(1e-5, 1e5))
+    inside = Parameter(0.28, bounds=(1e-5, 0.283))
+    fixed = Parameter(1e5, fixed=True)
+    hits = bound_hits([("ls", at_hi), ("v", at_lo), ("in", inside), ("f", fixed)])
+    assert hits == [{"parameter": "ls", "value": pytest.approx(0.283), "bound": "upper", "limit": 0.283},
+                    {"parameter": "v[0]", "value": pytest.approx(1e-5), "bound": "lower", "limit": 1e-5}]

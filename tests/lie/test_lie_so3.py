@@ -143,3 +143,63 @@ def test_quaternion_metric_differs_from_the_geodesic_on_a_third_of_haar_pairs():
     assert so3.geodesic_distance(a, b) == pytest.approx(0.002, abs=1e-12)
     assert so3.chordal_distance(a, b) == pytest.approx(2 * np.sin(0.001), abs=1e-12)
     assert so3.quaternion_arc_distance(a, b) == pytest.approx(2 * np.pi - 0.002, abs=1e-9)
+
+
+# ------------------------------------------------------------------ means, relative log, right Jacobian
+def _cluster(n: int, spread: float, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    centre = Rotation.from_rotvec([0.4, -1.1, 0.8])
+    return (centre * Rotation.from_rotvec(spread * rng.standard_normal((n, 3)))).as_rotvec()
+
+
+def test_relative_log_inverts_composition_with_the_reference() -> None:
+    r = _cluster(50, 0.6, 1)
+    ref = np.array([0.2, 0.1, -0.3])
+    xi = so3.relative_log(ref, r)
+    back = so3.exp_map(ref) @ so3.exp_map(xi)
+    np.testing.assert_allclose(back, so3.exp_map(r), atol=1e-12)
+    # its norm is the geodesic angle to the reference
+    np.testing.assert_allclose(np.linalg.norm(xi, axis=1), so3.geodesic_distance(ref, r), atol=1e-12)
+
+
+def test_chordal_mean_matches_scipy_and_ignores_quaternion_signs() -> None:
+    r = _cluster(40, 0.5, 2)
+    ours = so3.chordal_mean(r)
+    theirs = Rotation.from_rotvec(r).mean().as_rotvec()  # scipy: the chordal L2 mean, an independent implementation
+    assert so3.geodesic_distance(ours, theirs) < 1e-10
+    # the same rotations given through quaternions of random sign
+    q = so3.axis_angle_to_quat(r) * np.where(np.random.default_rng(3).random(40) < 0.5, -1.0, 1.0)[:, None]
+    assert so3.geodesic_distance(so3.chordal_mean(so3.quat_to_axis_angle(q)), ours) < 1e-12
+
+
+def test_karcher_mean_is_the_point_where_the_mean_log_vanishes() -> None:
+    r = _cluster(60, 0.7, 4)
+    m = so3.karcher_mean(r)
+    assert np.linalg.norm(so3.relative_log(m, r).mean(axis=0)) < 1e-12  # first-order condition
+    # it minimises the sum of squared geodesic distances: any small move increases it
+    cost = lambda c: np.sum(so3.geodesic_distance(c, r) ** 2)  # noqa: E731
+    base = cost(m)
+    for d in np.eye(3) * 1e-3:
+        assert cost(so3.log_map(so3.exp_map(m) @ so3.exp_map(d))) > base
+        assert cost(so3.log_map(so3.exp_map(m) @ so3.exp_map(-d))) > base
+    # for a spread cluster it differs from the chordal mean (they agree only to second order)
+    assert so3.geodesic_distance(m, so3.chordal_mean(r)) > 1e-5
+
+
+def test_karcher_mean_of_one_rotation_is_itself() -> None:
+    r = np.array([[0.3, -2.0, 1.0]])
+    assert so3.geodesic_distance(so3.karcher_mean(r), r[0]) < 1e-12
+
+
+def test_right_jacobian_matches_finite_differences() -> None:
+    rng = np.random.default_rng(5)
+    for xi in [*rng.standard_normal((5, 3)), np.array([1e-8, 0.0, 0.0]), np.zeros(3), np.array([0.0, 0.0, 3.0])]:
+        J = so3.right_jacobian(xi)
+        h = 1e-6
+        num = np.column_stack([so3.relative_log(xi, xi + h * e) / h for e in np.eye(3)])
+        np.testing.assert_allclose(J, num, atol=2e-5)
+
+
+def test_chordal_mean_refuses_empty_input() -> None:
+    with pytest.raises(ValueError):
+        so3.chordal_mean(np.zeros((0, 3)))

@@ -113,3 +113,55 @@ def test_heteroscedastic_reports_the_convergence_of_its_gps(tmp_path, correlatio
     json.dumps(info)
     pol.save(tmp_path / "policy")
     assert lfdkit.load_policy(tmp_path / "policy").fit_info["outputs"] == json.loads(json.dumps(info["outputs"]))
+
+
+def _sides_data():
+    """y = +-(1 + h) sin(2 pi s): the two sides are perfectly anti-correlated."""
+    rng = np.random.default_rng(0)
+    s = np.linspace(0, 1, 12)
+    rows, ys = [], []
+    for h in (0.1, 0.2, 0.3):
+        for side in (0, 1):
+            rows.append(np.column_stack([s, np.full_like(s, h), np.full_like(s, side)]))
+            ys.append((1 if side else -1) * np.sin(2 * np.pi * s) * (1 + h) + 0.02 * rng.standard_normal(s.size))
+    return np.vstack(rows), np.concatenate(ys)[:, None]
+
+
+def _product(scales=None):
+    k = {"type": "product", "kernels": [{"type": "se", "lengthscale": 0.2, "active_dims": [0]},
+                                        {"type": "se", "lengthscale": 0.2, "active_dims": [1]},
+                                        {"type": "compound_symmetry", "levels": 2, "active_dims": [2]}]}
+    return k if scales is None else {**k, "scales": scales}
+
+
+def test_hyperparameters_at_a_bound_are_warnings_and_redundant_scales_are_fixed():
+    """Issue 10.6: phase x height x side, every scale free: the category variance ran to its
+    upper bound 1e5 (the redundant scales drift) and the fit said success with no note."""
+    X, Y = _sides_data()
+    free = lfdkit.build("policy", {"type": "gp", "kernel": _product("all"), "restarts": 1}).fit(X, Y)
+    out = free.fit_info["outputs"][0]
+    assert out["success"]
+    hits = {h["parameter"]: h for h in out["at_bounds"]}
+    assert hits["kernel.2(compound_symmetry).category_variance"]["bound"] == "upper"
+    assert hits["kernel.2(compound_symmetry).category_variance"]["limit"] == 1e5
+    assert any("category_variance = 1e+05 is at its upper bound 1e+05" in w for w in free.fit_info["warnings"])
+    json.dumps(free.fit_info)  # report.json-ready
+    # default: one scale (the compound symmetry's, whose ratio matters) learnt, the others fixed
+    pol = lfdkit.build("policy", {"type": "gp", "kernel": _product(), "restarts": 0}).fit(X, Y)
+    spec = pol.fit_info["outputs"][0]["kernel"]
+    assert spec["scales"] == "one"
+    assert [k.get("fixed") for k in spec["kernels"]] == [["variance"], ["variance"], None]
+    assert spec["kernels"][0]["variance"] == 1.0
+    names = {h["parameter"] for h in pol.fit_info["outputs"][0]["at_bounds"]}
+    assert "kernel.2(compound_symmetry).category_variance" not in names
+    assert 0.1 < spec["kernels"][2]["category_variance"] < 1e3
+    # the same fit up to the (bounded) shared part: the redundancy cost nothing
+    assert pol.fit_info["lml"] == pytest.approx(free.fit_info["lml"], abs=2.0)
+
+
+def test_no_warnings_for_a_fit_inside_its_bounds():
+    pol = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se", "lengthscale": 0.3}, "restarts": 0}).fit(X, Y)
+    assert pol.fit_info["warnings"] == []
+    assert all(o["at_bounds"] == [] for o in pol.fit_info["outputs"])
+    fixed = lfdkit.build("policy", {"type": "gp", "kernel": {"type": "se"}, "optimize": False}).fit(X, Y)
+    assert fixed.fit_info["warnings"] == [] and "at_bounds" not in fixed.fit_info["outputs"][0]

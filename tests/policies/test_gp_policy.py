@@ -156,3 +156,30 @@ def test_save_writes_the_input_schema_and_load_restores_it(tmp_path):
     (tmp_path / "b" / INPUTS_FILE).write_text(json.dumps([{"name": "phase"}]))
     with pytest.raises(DataError, match=r"the inputs \['phase'\] take 1 columns but the policy was fitted on 2"):
         lfdkit.load_policy(tmp_path / "b")
+
+
+def test_phases_per_demonstration_replicate_and_fit_info_counts_merges():
+    """t / t_end per demonstration differs in the last bits; within the tolerance the inputs are
+    replicates (fit_info counts them), and ``replication: off`` in the spec gives the plain GP."""
+    from lfdkit.gp.exact import log_marginal_likelihood
+    import torch
+
+    r = np.random.default_rng(7)
+    phases = [np.arange(50) * dt / (49 * dt) for dt in r.uniform(0.001, 0.02, 4)]
+    Xp = np.concatenate(phases)[:, None]
+    assert np.unique(Xp).size > 50
+    Yp = np.c_[np.sin(5 * Xp[:, 0]), np.cos(3 * Xp[:, 0])] + 0.05 * r.normal(size=(200, 2))
+    spec = {"type": "gp", "kernel": {"type": "matern", "nu": 2.5, "lengthscale": 0.2}, "noise": 0.05, "optimize": False}
+    auto = lfdkit.build("policy", spec).fit(Xp, Yp)
+    info = auto.fit_info
+    assert info["replicated"] and info["n_unique"] == 50 and info["N"] == 200
+    assert 0 < info["n_snapped"] <= 150 and info["replication_tol"] == 1e-12
+    off = lfdkit.build("policy", {**spec, "replication": "off"}).fit(Xp, Yp)
+    assert not off.fit_info["replicated"] and off.fit_info["n_unique"] == 200 and off.fit_info["n_snapped"] == 0
+    # off: the full GP on the inputs as given
+    yj = (Yp[:, 0] - Yp[:, 0].mean()) / Yp[:, 0].std()
+    with torch.no_grad():
+        ref = float(log_marginal_likelihood(Matern(2.5, 0.2), Xp, yj, torch.full((200,), 0.05, dtype=torch.float64)))
+    assert off.fit_info["outputs"][0]["lml"] == pytest.approx(ref, rel=1e-12)
+    # the two differ only by the 1e-12 snap of the inputs
+    assert auto.log_marginal_likelihood() == pytest.approx(off.log_marginal_likelihood(), rel=1e-8)

@@ -205,3 +205,152 @@ def test_other_policy_types(tmp_path, kind, raw_key, extra):
     np.savez(d / "arrays.npz", **good)
     edit_json(d, lambda m: m.update(outputs=m["outputs"][:1]) if "outputs" in m else m["shapes"].update(output_dim=1))
     load_fails(d, rf"{kind}/(policy\.json: 'outputs' describes 1 outputs|arrays\.npz: array 'Y' .* expected \(20, 1\))")
+
+
+# ------------------------------------------------ issue 12: hostile arrays.npz (case 6)
+def _forged_arrays(d: Path, key: str, shape: tuple[int, ...], source: Path) -> None:
+    """Write ``d/arrays.npz``: the arrays of ``source/arrays.npz``, with array ``key`` replaced by
+    a header declaring ``shape`` over 16 bytes of data."""
+    import io
+    import zipfile
+
+    import numpy.lib.format as npy_format
+
+    with np.load(source / "arrays.npz") as z:
+        arrays = dict(z)
+    with zipfile.ZipFile(d / "arrays.npz", "w") as out:
+        for k, v in arrays.items():
+            buf = io.BytesIO()
+            if k == key:
+                npy_format.write_array_header_1_0(buf, {"descr": "<f8", "fortran_order": False, "shape": shape})
+                buf.write(b"\0" * 16)
+            else:
+                np.save(buf, v)
+            out.writestr(f"{k}.npy", buf.getvalue())
+
+
+@pytest.mark.parametrize("key", ["X", "raw_kernel_0"])
+def test_an_array_header_claiming_8_tib_is_refused_before_allocating(saved, copy, key):
+    """Was: a MemoryError traceback (numpy allocates the declared shape before reading)."""
+    _forged_arrays(copy, key, (2**40,), saved)
+    err = load_fails(copy, rf"p/arrays\.npz: array '{key}': declares shape \(1099511627776,\) of float64 "
+                           r"\(8\.0 TiB\), more than the limit")
+    assert "\n" not in str(err)
+    _forged_arrays(copy, key, (1000, 1000), saved)  # under the limit, but the file holds 16 bytes
+    load_fails(copy, rf"p/arrays\.npz: array '{key}': .* but the file holds 16 bytes of data for it")
+
+
+@pytest.mark.parametrize("how, match", [
+    ("forged", "arrays.npz: array 'Y': declares shape"),
+    ("y_std", "arrays.npz: array 'y_std' (output standardisation) must lie in"),
+    ("Y_nan", "arrays.npz: array 'Y' (training outputs) has no value for output 0"),
+])
+def test_product_with_a_forged_saved_policy_is_one_line(saved, tmp_path, capsys, how, match):
+    """Through ``adapt: product with_policies`` (lfdkit.load_policy), the run stops with one line
+    (was: a MemoryError traceback, or a clean-looking report from NaN / inf predictions)."""
+    from lfdkit import cli
+    from lfdkit.data.demonstration import Demonstration
+    from lfdkit.data.formats import write_npz
+
+    (tmp_path / "demos").mkdir()
+    for k in range(3):
+        t = np.linspace(0.0, 2.0, 12)
+        write_npz(Demonstration(f"d{k}", t, {"y": np.sin(t + k)}), tmp_path / "demos" / f"d{k}.npz")
+    bad = tmp_path / "bad"
+    shutil.copytree(saved, bad)
+    if how == "forged":
+        _forged_arrays(bad, "Y", (2**40, 2), saved)
+    elif how == "y_std":
+        edit_arrays(bad, lambda z: z.update(y_std=np.array([1e300, 1.0])))
+    else:
+        edit_arrays(bad, lambda z: z.update(Y=np.full_like(z["Y"], np.nan)))
+    task = tmp_path / "task.yaml"
+    task.write_text("name: product\ndemonstrations: {type: files, paths: [\"demos/*.npz\"]}\noutputs: [y]\n"
+                    "policy: {type: gp, kernel: {type: se, lengthscale: 0.3}, optimize: false}\n"
+                    "adapt: [{type: product, with_policies: [bad]}]\n"
+                    "evaluate: {protocol: none}\nreport: {plots: false}\n")
+    assert cli.main(["run", str(task), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    last = err.strip().splitlines()[-1]
+    assert "Traceback" not in err and "MemoryError" not in err
+    assert last.startswith("lfdkit: error: ") and f"{bad}/{match}" in last
+
+
+# --------------------------------- issue 12: loaded policies are checked like data (case 8)
+@pytest.mark.parametrize("change, match", [
+    (lambda z: z.update(Y=np.full_like(z["Y"], np.nan)), r"array 'Y' \(training outputs\) has no value for output 0 \(all NaN\)"),
+    (lambda z: z["Y"].__setitem__((3, 1), np.nan), r"array 'Y' \(training outputs\) has NaN values, which a 'gp' policy never fits on"),
+    (lambda z: z.update(y_std=np.array([1.0, 1e300])), r"array 'y_std' \(output standardisation\) must lie in \[3\.13e-148, 3\.27e\+150\]"),
+    (lambda z: z.update(y_std=np.array([1e-300, 1.0])), r"array 'y_std' \(output standardisation\) must lie in"),
+    (lambda z: z.update(y_mean=np.array([0.0, -1e300])), r"array 'y_mean' \(output standardisation\) must lie in \[-3\.27e\+150"),
+    (lambda z: z.update(Y=z["Y"] * 1e-300), r"array 'Y' \(training outputs\): output 0 \(column 0 of Y\): its standard deviation"),
+    # each in range (Y's spread 2e150 is not rounding against 1e164), but (Y - y_mean) / y_std is inf
+    (lambda z: z.update(y_std=np.array([1e-147, 1.0]), Y=z["Y"] * 3e150 + 1e164), r"the standardised training outputs .* overflow"),
+    (lambda z: z.update(noise_var=-np.ones_like(z["Y"])), r"array 'noise_var' .* must be finite and >= 0"),
+])
+def test_tampered_numbers_are_refused(copy, change, match):
+    """Was: Y all NaN or y_std = 1e300 loaded and predicted NaN means or infinite variances."""
+    edit_arrays(copy, change)
+    load_fails(copy, r"p/arrays\.npz: " + match)
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda z: z.update(Y=np.full_like(z["Y"], np.nan)), r"array 'Y' \(training outputs\) has no value for output 0"),
+    (lambda z: z.update(y_std=np.array([1e300, 1.0])), r"array 'y_std' \(output standardisation\) must lie in"),
+])
+def test_tampered_heteroscedastic_policies_are_refused(tmp_path, change, match):
+    d = tmp_path / "heteroscedastic"
+    _fitted("heteroscedastic").save(d)
+    edit_arrays(d, change)
+    load_fails(d, r"heteroscedastic/arrays\.npz: " + match)
+
+
+def test_a_missing_output_still_loads_where_fit_takes_it(tmp_path):
+    """LMC takes NaN as a missing output: a saved Y with NaN (but a value per output) loads."""
+    Yn = Y.copy()
+    Yn[::3, 1] = np.nan
+    pol = lfdkit.build("policy", {"type": "lmc", "kernels": [SE], "rank": 1, "optimize": False}).fit(X, Yn)
+    pol.save(tmp_path / "lmc")
+    pred = lfdkit.load_policy(tmp_path / "lmc").predict(X)
+    assert np.isfinite(pred.mean).all() and (pred.var >= 0).all()
+
+
+# ------------------------------ found by tests/fuzz/test_fuzz_policies.py (issue 12)
+def test_a_spec_error_in_policy_json_is_one_line(copy):
+    """Was: the SpecError's problems, one per line (the second without the file)."""
+    edit_json(copy, lambda m: m["policy"].update(kernel={"type": "se", "lengthscale": "x", "variance": "y",
+                                                         "bad\nkey": 1}))
+    err = load_fails(copy, r"p/policy\.json: policy: kernel.*; ")
+    assert "\n" not in str(err) and "bad\\nkey" in str(err)
+
+
+def test_a_value_the_component_refuses_is_a_data_error(copy):
+    """Was: a ValueError traceback (a lengthscale outside its bounds, checked by the kernel)."""
+    edit_json(copy, lambda m: m["policy"]["kernel"].update(lengthscale=100001.0))
+    load_fails(copy, r"p/policy\.json: policy: .*lengthscale.*outside its bounds")
+
+
+def test_an_unknown_zip_version_is_a_data_error(copy):
+    """Was: NotImplementedError ("zip file version ...") from zipfile."""
+    data = bytearray((copy / "arrays.npz").read_bytes())
+    i = data.rfind(b"PK\x01\x02")  # the last central directory entry: its "version needed" field
+    data[i + 6] = 235
+    (copy / "arrays.npz").write_bytes(bytes(data))
+    load_fails(copy, r"p/arrays\.npz: cannot read the saved arrays.*zip file version")
+
+
+@pytest.mark.parametrize("key", ["a_u", "nu_u"])
+def test_heteroscedastic_counts_must_match_the_unique_inputs(tmp_path, key):
+    """Was: a 0-d 'a_u' loaded and predict raised IndexError."""
+    d = tmp_path / "heteroscedastic"
+    _fitted("heteroscedastic").save(d)
+    edit_arrays(d, lambda z: z.update({key: np.array(2.0)}))
+    load_fails(d, rf"heteroscedastic/arrays\.npz: array '{key}' must hold 10 counts >= 1")
+    edit_arrays(d, lambda z: z.update({key: np.zeros(10)}))
+    load_fails(d, rf"array '{key}' must hold 10 counts >= 1")
+
+
+def test_arrays_that_are_not_a_regular_file(copy):
+    (copy / "arrays.npz").unlink()
+    (copy / "arrays.npz").symlink_to("/dev/zero")
+    load_fails(copy, r"p/arrays\.npz: cannot read the saved arrays: not a regular file")

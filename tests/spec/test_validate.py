@@ -166,7 +166,7 @@ def test_kernel_that_does_not_fit_the_inputs(tmp_path: Path, kernel: str, messag
 def test_kernel_check_covers_variants(tmp_path: Path) -> None:
     text = MIXED_TASK.replace("KERNEL", "{type: se, active_dims: [phase]}").replace(
         "evaluate: {protocol: none}",
-        "evaluate:\n  protocol: none\n  variants:\n    bad: {policy: {type: gp, kernel: {type: se, active_dims: [3]}}}")
+        "evaluate:\n  protocol: leave_one_out\n  variants:\n    bad: {policy: {type: gp, kernel: {type: se, active_dims: [3]}}}")
     (msg,) = problems_of(tmp_path, text)
     assert "evaluate.variants.bad.policy.kernel: this kernel does not fit" in msg
 
@@ -207,7 +207,7 @@ def test_numeric_levels_are_read_as_text(tmp_path: Path) -> None:
 def test_kernel_that_does_not_build_is_reported_as_is(tmp_path: Path) -> None:
     kernel = "{type: integer, warp: {type: uniform, low: 1, high: 3}, kernel: {type: cosine, beta: 4.0}, active_dims: [size]}"
     (msg,) = problems_of(tmp_path, MIXED_TASK.replace("KERNEL", kernel))
-    assert ":10:11: policy.kernel: " in msg
+    assert ":10:75: policy.kernel.kernel: " in msg  # the kernel that fails, inside the integer kernel
     assert "'beta': initial value 4.0 lies outside its bounds" in msg
     assert "does not fit" not in msg
 
@@ -325,3 +325,54 @@ def test_split_whose_test_part_is_learnt_from(tmp_path: Path) -> None:
     path.write_text(evaluate_task("  splits:\n    s: {train: {cat: [b]}, test: {cat: [a]}}\n"
                                   "    t: {train: {cat: [a]}, test: {size: [1]}}\n"))
     assert set(load_task_file(path).evaluate.splits) == {"s", "t"}
+
+
+# ---------------------------------------------------------------- what run would reject (issue 12)
+@pytest.mark.parametrize("fraction, expected", [
+    ("0.0", ":17:18: evaluate.test_fraction: Input should be greater than 0, got 0.0"),
+    ("1.0", ":17:18: evaluate.test_fraction: Input should be less than 1, got 1.0"),
+])
+def test_test_fraction_that_leaves_nothing(tmp_path: Path, fraction: str, expected: str) -> None:
+    (msg,) = problems_of(tmp_path, evaluate_task(f"  test_fraction: {fraction}\n", "train_test"))
+    assert msg.endswith(expected), msg
+
+
+def test_test_fraction_inside_is_fine(tmp_path: Path) -> None:
+    path = tmp_path / "ok.yaml"
+    path.write_text(evaluate_task("  test_fraction: 0.25\n", "train_test"))
+    assert load_task_file(path).evaluate.test_fraction == 0.25
+
+
+@pytest.mark.parametrize("old, new, expected", [
+    ("  optimize: false", "  optimize: false\n  restarts: 99999999999999999999999999999",
+     ":15:13: policy.restarts: Value error, too large (29 digits): counts, indices and seeds are at most 2**63 - 1"),
+    ("  optimize: false", "  optimize: false\n  restarts: 5000",
+     ":15:13: policy.restarts: Input should be less than or equal to 1000, got 5000"),
+    ("outputs: [x, y]", "outputs: [x, y]\nalign: {type: dtw, n_samples: 1000000}",
+     ":7:31: align.n_samples: Input should be less than or equal to 100000, got 1000000"),
+    ("seed: 1", "seed: 18446744073709551616",
+     ":2:7: seed: Value error, too large (20 digits): counts, indices and seeds are at most 2**63 - 1"),
+])
+def test_absurd_counts(tmp_path: Path, old: str, new: str, expected: str) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace(old, new))
+    assert msg.endswith(expected), msg
+
+
+def test_sane_counts_and_large_seeds_pass(tmp_path: Path) -> None:
+    path = tmp_path / "ok.yaml"
+    path.write_text(VALID_TASK.replace("seed: 1", f"seed: {2**63 - 1}")
+                    .replace("  optimize: false", "  optimize: false\n  restarts: 1000"))
+    task = load_task_file(path)
+    assert (task.seed, task.policy.restarts) == (2**63 - 1, 1000)
+
+
+def test_long_values_are_shortened_in_messages(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace("  noise: 0.01", "  noise: " + "x" * 5000))
+    assert msg.endswith("(5002 characters)") and len(msg) < 400, msg
+
+
+def test_relative_pattern_leaving_the_task_folder(tmp_path: Path) -> None:
+    (msg,) = problems_of(tmp_path, VALID_TASK.replace('"demos/*.npz"', '"../elsewhere/*.npz"'))
+    assert msg.endswith(":5:10: demonstrations.paths: Value error, '../elsewhere/*.npz': a relative pattern "
+                        "stays inside the task file's folder, so '..' is not allowed; write an absolute path "
+                        "(or ~/...) for files elsewhere"), msg

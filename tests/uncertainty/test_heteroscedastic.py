@@ -9,11 +9,13 @@ import scipy.stats as st
 import torch
 
 import lfdkit
+from lfdkit.data.eq6113 import eq6113_noise_sd, eq6113_sample
 from lfdkit.uncertainty.correlation import SECorrelation, WhiteCorrelation
 from lfdkit.uncertainty.heteroscedastic import (
     HeteroscedasticGPPolicy,
     inverse_trigamma,
     log_variance_moments,
+    textbook_fixed_point,
 )
 
 
@@ -26,17 +28,15 @@ def _one_thread():
 
 
 def true_sd(x):
-    """Noise standard deviation of thesis eq. (6.113), read from the extraction as the square root
-    of the variance 0.5 / (1 + exp(-0.5 x)) + 0.5 / (1 + exp((5 - x) / 2))."""
-    return np.sqrt(0.5 / (1 + np.exp(-0.5 * x)) + 0.5 / (1 + np.exp((5 - x) / 2)))
+    """Noise standard deviation of thesis eq. (6.113), lfdkit's one reading (lfdkit.data.eq6113)."""
+    return eq6113_noise_sd(x)
 
 
 def data_6113(seed=0, n=40, reps=50):
+    """(6.113) at n evenly spaced inputs on [0, 10], reps replicates each: X (n reps, 1), Y (n reps, 1)."""
     rng = np.random.default_rng(seed)
-    xu = np.linspace(0.0, 10.0, n)
-    X = np.repeat(xu, reps)
-    f = 5 * np.sin(4 * np.pi / 10 * X - np.pi / 4) * np.exp(-0.3 * X)
-    return X[:, None], (f + true_sd(X) * rng.standard_normal(X.size))[:, None]
+    X = np.repeat(np.linspace(0.0, 10.0, n), reps)
+    return X[:, None], eq6113_sample(X, rng)[:, None]
 
 
 def het_policy(**unc):
@@ -61,6 +61,120 @@ def test_textbook_estimate_is_biased_low():
     textbook = het_policy(max_iter=3, bias_correction=False).fit(X, Y)
     xs = np.linspace(0.0, 10.0, 21)[:, None]
     assert np.mean(textbook.noise_sd(xs) / corrected.noise_sd(xs)) < 0.9
+
+
+def test_textbook_loop_settles_at_the_fixed_point_of_6_54():
+    """Without the correction the loop converges to sigma_r sqrt(c), c = 0.655 (not exp(-1.27 / 2))."""
+    X, Y = data_6113()
+    textbook = het_policy(max_iter=30, bias_correction=False).fit(X, Y)
+    assert textbook.fit_info["converged"]
+    xs = np.linspace(0.0, 10.0, 21)[:, None]
+    ratio = float(np.mean(textbook.noise_sd(xs)[:, 0] / true_sd(xs[:, 0])))
+    assert ratio == pytest.approx(np.sqrt(textbook_fixed_point(1.0)), abs=0.05)
+
+
+def test_bias_correction_is_the_fixed_point_of_6_54():
+    """(6.54) with (y - mu)^2 ~ sigma_r^2 chi^2_1 and the fed-back sigma^2 = c sigma_r^2:
+    the loop settles at c = exp E log((chi^2_1 + c) / 2); computed here independently."""
+    # scipy quadrature over z ~ N(0, 1), chi^2_1 = z^2, and a root finder on u = log c
+    import scipy.integrate as si
+    import scipy.optimize as so
+
+    def elog(c):
+        f = lambda z: np.log(0.5 * (z * z + c)) * st.norm.pdf(z)  # noqa: E731
+        return si.quad(f, -np.inf, np.inf, epsabs=1e-13, epsrel=1e-13)[0]
+
+    c_quad = float(np.exp(so.brentq(lambda u: u - elog(np.exp(u)), -3.0, 0.0, xtol=1e-14)))
+    assert textbook_fixed_point(1.0) == pytest.approx(c_quad, abs=1e-9)
+    assert c_quad == pytest.approx(0.655, abs=5e-4)
+    # Monte Carlo: the same fixed point by iterating the map on chi^2_1 draws
+    x = np.random.default_rng(0).chisquare(1.0, size=1_000_000)
+    c = 1.0
+    for _ in range(60):
+        c = float(np.exp(np.mean(np.log(0.5 * (x + c)))))
+    assert c == pytest.approx(c_quad, abs=3e-3)
+    # the constant lfdkit subtracts, b(1) = E log((chi^2_1 + 1) / 2), makes c = 1 the fixed point
+    b = log_variance_moments(1.0)[0]
+    assert b == pytest.approx(elog(1.0), abs=1e-8)
+    assert float(np.exp(np.mean(np.log(0.5 * (x + 1.0))) - b)) == pytest.approx(1.0, abs=3e-3)
+    # E[log chi^2_1] = -1.27 (the old explanation) is the bias of log (y - mu)^2 alone, not the loop's
+    assert sp.digamma(0.5) + np.log(2.0) == pytest.approx(-1.2704, abs=1e-4)
+    assert np.log(c_quad) == pytest.approx(-0.4229, abs=1e-4)
+
+
+def _jittered_demos(seed, K=5, T=30):
+    """K demonstrations of (6.113), each at its own jittered inputs: K T distinct inputs, no replicates."""
+    rng = np.random.default_rng(seed)
+    grid = np.linspace(0.0, 10.0, T)
+    step = grid[1] - grid[0]
+    X = np.concatenate([grid + rng.uniform(-0.4, 0.4, T) * step for _ in range(K)])
+    return X[:, None], eq6113_sample(X, rng)[:, None]
+
+
+def _scores(pred, Y):
+    """(NLPD per point, 95% coverage) of a prediction, Student-t or Gaussian, on Y."""
+    lo, hi = pred.interval(0.95)
+    return float(-np.mean(pred.logpdf(Y))), float(np.mean((Y >= lo) & (Y <= hi)))
+
+
+def test_predictive_without_replicates_is_calibrated_like_the_gaussian():
+    """Issue 9: without replicates the Student-t had dof = 1 (a Cauchy) and covered 100%."""
+    from lfdkit.gp.replication import find_replicates
+
+    X, Y = _jittered_demos(0)
+    assert find_replicates(X).n == X.shape[0] == 150
+    tests = [_jittered_demos(s) for s in (1, 2)]
+    Xs, Ys = np.concatenate([t[0] for t in tests]), np.concatenate([t[1] for t in tests])
+    default = het_policy(max_iter=3).fit(X, Y)
+    gauss = het_policy(max_iter=3, predictive="gaussian").fit(X, Y)
+    p, g = default.predict(Xs), gauss.predict(Xs)
+    nlpd, cover = _scores(p, Ys)
+    nlpd_g, cover_g = _scores(g, Ys)
+    assert 0.90 <= cover_g <= 0.985  # the reference: the Gaussian (6.41) is calibrated here
+    assert 0.90 <= cover <= 0.985
+    assert nlpd <= nlpd_g + 0.02
+    lo, hi = p.interval(0.95)
+    assert np.median((hi - p.mean) / np.sqrt(g.var)) < 1.2 * st.norm.ppf(0.975)
+    assert p.dof is None or np.all(p.dof > 30)
+    assert default.fit_info["predictive"] == "gaussian"
+    assert "no replicated inputs" in default.fit_info["predictive_reason"]
+    assert default.fit_info["replicated_fraction"] == 0.0
+
+
+def test_student_t_only_where_the_design_is_replicated():
+    rng = np.random.default_rng(4)
+    xr = np.linspace(0.0, 10.0, 20)
+    xs1 = xr[:-1] + 0.5 * (xr[1] - xr[0])  # single samples midway between the replicated inputs
+    X = np.concatenate([np.repeat(xr, 6), xs1])
+    pol = het_policy(max_iter=2).fit(X[:, None], eq6113_sample(X, rng)[:, None])
+    info = pol.fit_info
+    assert info["predictive"] == "student_t" and info["replicated_fraction"] == pytest.approx(120 / 139)
+    p = pol.predict(np.concatenate([xr, xs1])[:, None])
+    rep, single = slice(0, 20), slice(20, None)
+    assert np.all(np.isfinite(p.dof[rep])) and np.all(p.dof[rep] > 2)
+    assert np.all(np.isinf(p.dof[single]))  # Gaussian where the nearest input has one sample
+    np.testing.assert_allclose(p.scale[single], np.sqrt(p.var[single]))
+    np.testing.assert_allclose(p.logpdf(p.mean)[single], st.norm.logpdf(0, scale=np.sqrt(p.var[single])))
+    lo, hi = p.interval(0.95)
+    np.testing.assert_allclose((hi - p.mean)[single], st.norm.ppf(0.975) * np.sqrt(p.var[single]))
+    # a few accidental duplicates in an unreplicated design do not make it replicated
+    grid = np.linspace(0.0, 10.0, 60)
+    Xd = np.concatenate([grid, grid[[12, 30]]])
+    few = het_policy(max_iter=2).fit(Xd[:, None], eq6113_sample(Xd, rng)[:, None])
+    assert few.fit_info["predictive"] == "gaussian" and "too few" in few.fit_info["predictive_reason"]
+    assert few.predict(grid[[12, 30], None]).dof is None
+
+
+def test_predictive_choice():
+    from lfdkit.uncertainty.heteroscedastic import predictive_choice
+
+    assert predictive_choice(np.ones(10), "student_t", None)[0] == "gaussian"
+    assert predictive_choice(np.full(10, 6), "student_t", None)[0] == "student_t"
+    assert predictive_choice(np.array([2, 1, 1, 1, 1, 1]), "student_t", None)[0] == "gaussian"
+    assert predictive_choice(np.array([2, 2, 1, 1]), "student_t", None)[0] == "student_t"
+    assert predictive_choice(np.full(10, 6), "gaussian", None)[0] == "gaussian"
+    mode, reason = predictive_choice(np.ones(10), "student_t", 4.0)
+    assert mode == "student_t" and "fixed dof = 4" in reason
 
 
 def test_predictive_is_6_41_to_6_42_with_white_noise():

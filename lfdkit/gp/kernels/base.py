@@ -99,6 +99,11 @@ class Kernel(ABC):
     #: on the input values, e.g. Constant), or ``None``: a combination whose :meth:`children`
     #: are checked instead (each on the columns it selects).
     input_type: ClassVar[str | None] = "real"
+    #: The hyperparameters ``k`` is jointly proportional to (multiplying them all by ``a``
+    #: multiplies ``k`` by ``a``), e.g. ``("variance",)``; ``()`` when there is no such scale.
+    #: In a product only one factor's scale is identifiable (:func:`fix_redundant_scales
+    #: <lfdkit.gp.kernels.combination.fix_redundant_scales>`).
+    scale_parameters: ClassVar[tuple[str, ...]] = ()
 
     def __init__(
         self,
@@ -148,6 +153,10 @@ class Kernel(ABC):
     def children(self) -> list["Kernel"]:
         """Sub-kernels (for composite kernels); their parameters are found recursively."""
         return []
+
+    def scale(self) -> list[Parameter]:
+        """The hyperparameters of :attr:`scale_parameters` this kernel has (``[]``: no known scale)."""
+        return [self._params[n] for n in self.scale_parameters if n in self._params]
 
     @property
     def depends_on_index(self) -> bool:

@@ -22,6 +22,7 @@ class White(Kernel):
     """White noise; ``variance`` in output units^2."""
 
     type_name = "white"
+    scale_parameters = ("variance",)
     input_type = "any"
     index_dependent = True
 
@@ -42,6 +43,7 @@ class Constant(Kernel):
     """Constant covariance ``variance`` (output units^2)."""
 
     type_name = "constant"
+    scale_parameters = ("variance",)
     input_type = "any"
 
     def __init__(self, variance: float | Parameter = 1.0, active_dims: Sequence[int] | None = None, **hp: Any):

@@ -69,6 +69,7 @@ class CompoundSymmetry(Kernel):
 
     type_name = "compound_symmetry"
     input_type = "categorical"
+    scale_parameters = ("shared_variance", "category_variance")
 
     def __init__(self, levels: int | None = None, shared_variance: float | Parameter = 0.5,
                  category_variance: float | Parameter = 1.0, active_dims: Sequence[int] | None = None, **hp: Any):
@@ -158,6 +159,7 @@ class GroupCompoundSymmetry(Kernel):
 
     type_name = "group_compound_symmetry"
     input_type = "categorical"
+    scale_parameters = ("group_variance", "within_variance")
 
     def __init__(self, groups: Sequence[int], group_variance: float | Sequence[float] | Parameter = 1.0,
                  within_variance: float | Sequence[float] | Parameter = 1.0,

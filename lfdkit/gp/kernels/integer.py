@@ -92,6 +92,10 @@ class IntegerKernel(Kernel):
     def children(self) -> list[Kernel]:
         return [self.kernel]
 
+    def scale(self) -> list[Parameter]:
+        """The scale of the warped kernel (the warp does not change it)."""
+        return self.kernel.scale()
+
     def warp_values(self, X: torch.Tensor) -> torch.Tensor:
         """``F(round(X))`` elementwise (differentiable in the increments)."""
         x = torch.round(X) if self.round else X
@@ -159,6 +163,7 @@ class Cosine(Kernel):
     """
 
     type_name = "cosine"
+    scale_parameters = ("variance",)
 
     def __init__(self, beta: float | Sequence[float] | Parameter = 1.0, variance: float | Parameter = 1.0,
                  active_dims: Sequence[int] | None = None, **hp: Any):

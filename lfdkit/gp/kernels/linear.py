@@ -25,6 +25,7 @@ class Linear(Kernel):
     """
 
     type_name = "linear"
+    scale_parameters = ("variance", "bias")
 
     def __init__(
         self,

@@ -35,6 +35,7 @@ class Periodic(Kernel):
     """
 
     type_name = "periodic"
+    scale_parameters = ("variance",)
 
     def __init__(
         self,

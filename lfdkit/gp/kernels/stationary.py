@@ -34,6 +34,8 @@ class Stationary(Kernel):
         active_dims, fixed, bounds, priors, transform: see :class:`Kernel`.
     """
 
+    scale_parameters = ("variance",)
+
     def __init__(
         self,
         lengthscale: float | Sequence[float] | Parameter = 1.0,

@@ -53,7 +53,8 @@ class WeightedQP:
         self.n, self.hard, self.soft = n, list(hard), list(soft)
         m_eq = sum(t.n_eq for t, _w in self.soft)
         m_prev = sum(t.n_ineq for t in self.hard)
-        self.qp = LevelQP.cached(n, m_eq, 0, m_prev, eps)
+        self.eps = eps
+        self.qp = LevelQP.cached(n, m_eq, 0, m_prev)
 
     def solve(self, state: WbcState) -> np.ndarray:
         """qdot (n,)."""
@@ -63,5 +64,6 @@ class WeightedQP:
             H.append(np.sqrt(w) * rows.eq_J)
             r.append(np.sqrt(w) * rows.eq_xd)
         hard = stack_rows(self.hard, state, self.n)
-        sol = self.qp.solve(H=np.vstack(H), r=np.concatenate(r), Gp=hard.ineq_A, hp=hard.ineq_b, c=np.zeros(self.n))
+        sol = self.qp.solve(H=np.vstack(H), r=np.concatenate(r), Gp=hard.ineq_A, hp=hard.ineq_b,
+                            d=np.full(self.n, np.sqrt(self.eps)))  # 1/2 eps ||qdot||^2
         return sol.u

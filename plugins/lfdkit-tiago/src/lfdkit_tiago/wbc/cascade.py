@@ -1,19 +1,26 @@
 """Hierarchical QP cascade at velocity level: thesis (5.16)-(5.19), Algorithm 2.
 
-Levels are solved in priority order.  After level i:
+Levels are solved in priority order, each *exactly* (no regularisation that could
+trade its task error for anything else).  After level i the optimal set S_{i+1} of
+(5.16) is described as in (5.19):
 
-* its equality rows are frozen, ``J_i qdot = J_i qdot_i*`` — realised exactly by
-  optimising lower levels only in the null space Z of all frozen rows,
-  ``qdot = qdot_i* + Z u`` (Z from an SVD, so redundant rows are harmless);
-* its inequality rows are kept as ``A_i qdot <= b_i + w_i*`` with w_i* the optimal
-  slack of level i.  This is the optimal set S_{i+1} of (5.16): rows that were
-  satisfied stay inequalities (w* = 0), rows that could not be met stay at
-  their least violation — Algorithm 2 lines 7-13 (an unmet row is active in
-  every optimal point, so keeping it as ``<= b + w*`` equals freezing it).
+* its equality rows are frozen, ``J_i qdot = J_i qdot_i*`` (the optimal J_i qdot of a
+  least-squares task is unique) — realised exactly by optimising lower levels only in
+  the null space Z of all frozen rows, ``qdot = qdot_i* + Z u`` (Z from an SVD, so
+  redundant rows are harmless);
+* its inequality rows that could not be met (optimal slack w_k* > 0) are active in
+  every optimal point — the optimal slack is unique — and are frozen as equalities
+  ``A_k qdot = A_k qdot_i*`` in the same null space (Algorithm 2 lines 7-13);
+* all its inequality rows are carried down as ``A_i qdot <= b_i + w_i*`` (satisfied by
+  qdot_i*, so every lower level is feasible), relaxed by CARRY_RELAX (1e-9) only where
+  the level's optimum was not certified (Clarabel's interior point without polish).
 
 Hence S_{i+1} is a subset of S_i (5.18): a lower level never degrades a higher one,
-and an infeasible task is met as closely as possible through its slacks.  The
-min-norm selection (5.17) is the small Tikhonov term eps ||u||^2 of each level.
+and an infeasible task is met as closely as possible through its slacks.  Each level
+is solved by :class:`~lfdkit_tiago.wbc.qp.LevelQP`: in closed form where no inequality
+is active, else by Clarabel followed by an exact, KKT-checked polish of its active set.
+The minimum-norm selection (5.17), ``qdot* = argmin_{qdot in S_{r+1}} ||qdot||^2``, is a
+last stage of its own over the final set, so it cannot degrade any task.
 """
 
 from __future__ import annotations
@@ -24,27 +31,42 @@ from typing import Sequence
 
 import numpy as np
 
-from .qp import LevelQP
+from .qp import LevelQP, null_basis
 from .tasks import Task, TaskRows, WbcState
+
+#: an inequality row with optimal slack above this [m/s, rad/s] is frozen as an equality
+SLACK_FREEZE_TOL = 1e-8
+#: carried rows of a level whose optimum was not certified are relaxed by this much [m/s, rad/s]
+CARRY_RELAX = 1e-9
+OK_STATUS = ("solved", "optimal", "almostsolved", "optimal_inaccurate")
 
 
 @dataclass
 class LevelReport:
-    """Per-level outcome: task names, equality residual norm, slack norm, solver status, time [s]."""
+    """Per-level outcome at the returned qdot.
+
+    names: its tasks; eq_residual: ||J qdot - xdot||; slack: ||max(0, A qdot - b)||;
+    status: solver status; method: how the level QP was solved (``closed_form``,
+    ``warm_start``, ``warm_active_set``, ``polished``, ``clarabel``, ``cvxpy``; see
+    :class:`~lfdkit_tiago.wbc.qp.LevelSolution`); seconds: solve time [s].
+    """
 
     names: list[str]
     eq_residual: float
     slack: float
     status: str
     seconds: float
+    method: str = ""
 
 
 @dataclass
 class CascadeResult:
-    """qdot (n,) and one report per level."""
+    """qdot (n,), one report per level, and the final min-norm stage's status and method."""
 
     qdot: np.ndarray
     levels: list[LevelReport] = field(default_factory=list)
+    min_norm_status: str = "Solved"
+    min_norm_method: str = "closed_form"
 
 
 def stack_rows(tasks: Sequence[Task], state: WbcState, n: int) -> TaskRows:
@@ -73,14 +95,10 @@ def stack_rows(tasks: Sequence[Task], state: WbcState, n: int) -> TaskRows:
     )
 
 
-def null_space(J: np.ndarray, n: int, rtol: float = 1e-9) -> np.ndarray:
-    """(n, n) orthonormal basis of null(J) in its first columns, zero-padded."""
+def null_space(J: np.ndarray, n: int) -> np.ndarray:
+    """(n, n) orthonormal basis of null(J), J (m, n), in its first columns, zero-padded (fixed QP sizes)."""
     Z = np.zeros((n, n))
-    if J.shape[0] == 0:
-        return np.eye(n)
-    _u, s, vt = np.linalg.svd(J)
-    rank = int(np.sum(s > rtol * max(1.0, s[0] if s.size else 0.0)))
-    basis = vt[rank:].T
+    basis = null_basis(J)
     Z[:, : basis.shape[1]] = basis
     return Z
 
@@ -91,14 +109,17 @@ class HierarchicalQP:
     Args:
         n: number of joints.
         levels: tasks per priority level.
-        eps: min-norm / damping weight of every level QP.
         use_cvxpy_solve: solve each level through cvxpy's ``Problem.solve``
-            instead of the canonicalised fast path (reference; ~10x slower).
+            instead of the canonicalised fast path (reference; ~10x slower; not polished).
         shortcut: skip Clarabel for a level whose unconstrained optimum already
-            satisfies all its inequalities (exact; see :meth:`LevelQP.solve`).
+            satisfies all its inequalities, or whose last-tick point or active set is
+            certified optimal by the KKT test (exact; see :meth:`LevelQP.solve`).
+
+    The instance remembers, per level, the last tick's qdot and active set (warm starts
+    only: every answer is certified, so results do not depend on the history).
     """
 
-    def __init__(self, n: int, levels: Sequence[Sequence[Task]], eps: float = 1e-4, use_cvxpy_solve: bool = False,
+    def __init__(self, n: int, levels: Sequence[Sequence[Task]], use_cvxpy_solve: bool = False,
                  shortcut: bool = True) -> None:
         self.n = n
         self.levels = [list(lv) for lv in levels]
@@ -109,42 +130,81 @@ class HierarchicalQP:
         for lv in self.levels:
             m_eq = sum(t.n_eq for t in lv)
             m_in = sum(t.n_ineq for t in lv)
-            self.qps.append(LevelQP.cached(n, m_eq, m_in, m_prev, eps))
+            self.qps.append(LevelQP.cached(n, m_eq, m_in, m_prev))
             m_prev += m_in
-        self.eps = eps
+        # min-norm stage (5.17): min 1/2 ||qdot + Z u||^2 subject to every carried inequality
+        self.min_norm_qp = LevelQP.cached(n, 0, 0, m_prev) if m_prev else None
+        # per level (and the min-norm stage): last tick's qdot, active set and method (warm starts, certified)
+        self._warm: list[tuple[np.ndarray, tuple | None, str] | None] = [None] * (len(self.levels) + 1)
+
+    def _solve(self, k: int, qp: LevelQP, qd: np.ndarray, Z: np.ndarray, anchor: np.ndarray, vals: dict):
+        if self.use_cvxpy_solve:
+            return qp.solve_cvxpy(**vals)
+        warm_u = warm_active = None
+        warm_first = False
+        if self._warm[k] is not None:
+            q_last, warm_active, last_method = self._warm[k]
+            warm_u = Z.T @ (q_last - qd)  # last tick's point, projected onto this tick's affine set
+            warm_first = last_method != "closed_form"
+        return qp.solve(shortcut=self.shortcut, anchor=anchor, warm_u=warm_u, warm_active=warm_active,
+                        warm_first=warm_first, **vals)
+
+    def _keep_active(self, k: int) -> tuple | None:
+        """The active set remembered for level k (kept when this tick needed none)."""
+        return None if self._warm[k] is None else self._warm[k][1]
 
     def solve(self, state: WbcState) -> CascadeResult:
-        """Joint velocities qdot (n,) for the current state (Algorithm 2)."""
+        """Joint velocities qdot (n,) for the current state (Algorithm 2, then (5.17))."""
         n = self.n
         qd = np.zeros(n)
         Z = np.eye(n)
-        frozen_J = np.zeros((0, n))
-        prev_A, prev_b = np.zeros((0, n)), np.zeros(0)
-        reports: list[LevelReport] = []
-        for tasks, qp in zip(self.levels, self.qps):
+        frozen = np.zeros((0, n))  # rows held at their value: equality tasks, unmet inequality rows
+        keep_A, keep_b = np.zeros((0, n)), np.zeros(0)  # carried inequalities keep_A qdot <= keep_b
+        level_rows: list[TaskRows] = []
+        meta: list[tuple[str, float, str]] = []
+        for k, (tasks, qp) in enumerate(zip(self.levels, self.qps)):
             t0 = time.perf_counter()
             rows = stack_rows(tasks, state, n)
-            vals = {"c": self.eps * (Z.T @ qd)}
+            pad = (~np.any(Z != 0.0, axis=0)).astype(float)  # zero columns of Z do not move qdot
+            vals = {"d": pad}
             if qp.m_eq:
                 vals["H"], vals["r"] = rows.eq_J @ Z, rows.eq_xd - rows.eq_J @ qd
             if qp.m_in:
                 vals["G"], vals["h"] = rows.ineq_A @ Z, rows.ineq_b - rows.ineq_A @ qd
             if qp.m_prev:
-                vals["Gp"], vals["hp"] = prev_A @ Z, prev_b - prev_A @ qd
-            sol = qp.solve_cvxpy(**vals) if self.use_cvxpy_solve else qp.solve(shortcut=self.shortcut, **vals)
-            ok = sol.status.lower() in ("solved", "optimal", "almostsolved", "optimal_inaccurate")
-            if ok and np.all(np.isfinite(sol.u)):
+                vals["Gp"], vals["hp"] = keep_A @ Z, keep_b - keep_A @ qd
+            sol = self._solve(k, qp, qd, Z, Z.T @ qd, vals)
+            if sol.status.lower() in OK_STATUS and np.all(np.isfinite(sol.u)):
                 qd = qd + Z @ sol.u
-            slack = 0.0
+                self._warm[k] = (qd.copy(), sol.active if sol.active is not None else self._keep_active(k), sol.method)
+            new_frozen = [frozen]
             if qp.m_in:
-                w_star = np.maximum(0.0, rows.ineq_A @ qd - rows.ineq_b)
-                slack = float(np.linalg.norm(w_star))
-                prev_A = np.vstack([prev_A, rows.ineq_A])
-                prev_b = np.concatenate([prev_b, rows.ineq_b + w_star + 1e-9])
-            res = 0.0
+                viol = rows.ineq_A @ qd - rows.ineq_b
+                new_frozen.append(rows.ineq_A[viol > SLACK_FREEZE_TOL])
+                keep_A = np.vstack([keep_A, rows.ineq_A])
+                relax = CARRY_RELAX if sol.method in ("clarabel", "cvxpy") else 0.0  # uncertified: rounding
+                keep_b = np.concatenate([keep_b, rows.ineq_b + np.maximum(viol, 0.0) + relax])
             if qp.m_eq:
-                res = float(np.linalg.norm(rows.eq_J @ qd - rows.eq_xd))
-                frozen_J = np.vstack([frozen_J, rows.eq_J])
-                Z = null_space(frozen_J, n)
-            reports.append(LevelReport([t.name for t in tasks], res, slack, sol.status, time.perf_counter() - t0))
-        return CascadeResult(qd, reports)
+                new_frozen.append(rows.eq_J)
+            if sum(f.shape[0] for f in new_frozen[1:]):
+                frozen = np.vstack(new_frozen)
+                Z = null_space(frozen, n)
+            level_rows.append(rows)
+            meta.append((sol.status, time.perf_counter() - t0, sol.method))
+        status, method = "Solved", "closed_form"
+        if self.min_norm_qp is None:
+            qd = qd - Z @ (Z.T @ qd)  # (5.17) over the affine set qd + range(Z)
+        else:
+            vals = {"d": np.ones(n), "c": Z.T @ qd, "Gp": keep_A @ Z, "hp": keep_b - keep_A @ qd}
+            k = len(self.levels)
+            sol = self._solve(k, self.min_norm_qp, qd, Z, np.zeros(n), vals)
+            status, method = sol.status, sol.method
+            if status.lower() in OK_STATUS and np.all(np.isfinite(sol.u)):
+                qd = qd + Z @ sol.u
+                self._warm[k] = (qd.copy(), sol.active if sol.active is not None else self._keep_active(k), sol.method)
+        reports = []
+        for tasks, rows, (st, sec, how) in zip(self.levels, level_rows, meta):
+            res = float(np.linalg.norm(rows.eq_J @ qd - rows.eq_xd)) if rows.eq_J.shape[0] else 0.0
+            slack = float(np.linalg.norm(np.maximum(0.0, rows.ineq_A @ qd - rows.ineq_b))) if rows.ineq_A.shape[0] else 0.0
+            reports.append(LevelReport([t.name for t in tasks], res, slack, st, sec, how))
+        return CascadeResult(qd, reports, status, method)
