@@ -20,6 +20,7 @@ over all held-out samples). Same policy spec, same folds, same test samples for 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -77,10 +78,16 @@ def main() -> None:
     print(f"{len(data)} folds, {sum(len(d) for d in data)} held-out samples, {time.perf_counter() - start:.0f} s")
     print(f"{'approach':12s} {'norm min':>12s} {'norm max':>12s} {'max|n-1|':>10s} "
           f"{'mean deg':>9s} {'median':>8s} {'p95':>8s} {'max':>8s}")
+    summary = {}
     for name, r in results.items():
         n, a = np.concatenate(r["norm"]), np.concatenate(r["angle"])
         print(f"{name:12s} {n.min():12.9f} {n.max():12.9f} {np.abs(n - 1).max():10.2e} {a.mean():9.4f} "
               f"{np.median(a):8.4f} {np.percentile(a, 95):8.4f} {a.max():8.4f}")
+        summary[name] = {"norm_min": float(n.min()), "norm_max": float(n.max()), "max_norm_error": float(np.abs(n - 1).max()),
+                         "angle_deg_mean": float(a.mean()), "angle_deg_median": float(np.median(a)),
+                         "angle_deg_p95": float(np.percentile(a, 95)), "angle_deg_max": float(a.max()),
+                         "angle_deg_mean_per_fold": [float(np.mean(f)) for f in r["angle"]]}
+    print(json.dumps({"benchmark": "orientation", "task": args.task, "folds": data.names, **summary}))
 
 
 if __name__ == "__main__":

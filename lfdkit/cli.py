@@ -94,8 +94,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for line in task._warning_lines:
         print(line, file=sys.stderr)
     out = args.out if args.out is not None else Path("runs") / task.name
-    report = run_task(task, out=out, seed=args.seed, progress=not args.quiet,
-                      allow_existing=args.allow_existing)
+    try:
+        report = run_task(task, out=out, seed=args.seed, progress=not args.quiet,
+                          allow_existing=args.allow_existing)
+    except LfdkitError as exc:  # a run-time error about a setting points at it in the task file
+        from lfdkit.spec.validate import locate_message
+
+        located = locate_message(args.task, str(exc))
+        if located == str(exc) or args.debug:
+            raise
+        if isinstance(exc, SpecError):
+            raise SpecError([located]) from None
+        raise LfdkitError(located) from None
     from lfdkit.report.console import print_summary
 
     print_summary(report, out)

@@ -47,6 +47,7 @@ from lfdkit.errors import DataError, LfdkitError
 from lfdkit.gp.scaling import STD_MAX, STD_MIN, standardise_outputs
 from lfdkit.inputs import InputSchema
 from lfdkit.runfolder import replacing_file, write_file
+from lfdkit.safeio import read_json
 
 if TYPE_CHECKING:
     from lfdkit.gp.params import Parameter
@@ -129,8 +130,10 @@ def read_policy_files(directory: str | Path) -> tuple[dict[str, Any], dict[str, 
     if not d.is_dir():
         raise DataError(f"{d}: not a saved policy folder ({'not a folder' if d.exists() else 'no such folder'}; "
                         f"a saved policy is a folder with {META_FILE} and {ARRAYS_FILE})")
-    try:
-        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    try:  # a regular file of bounded size and depth (no FIFO, no /dev/zero)
+        meta = read_json(meta_path, "a saved policy's policy.json")
+    except DataError:
+        raise
     except (OSError, ValueError) as exc:
         raise DataError(f"{meta_path}: cannot read the saved policy: {exc}") from None
     if not isinstance(meta, dict):
@@ -294,7 +297,7 @@ def read_input_schema(directory: str | Path) -> InputSchema | None:
     if not path.exists():
         return None
     try:
-        return InputSchema.from_json(json.loads(path.read_text(encoding="utf-8")))
+        return InputSchema.from_json(read_json(path, "a saved policy's inputs.json"))
     except (OSError, ValueError, TypeError, KeyError, LfdkitError) as exc:
         raise DataError(f"{path}: cannot read the saved input schema: {_one_line(exc)}") from None
 

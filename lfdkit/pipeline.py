@@ -191,8 +191,11 @@ class RunContext:
         return np.asarray(grid, dtype=np.float64), mean[:, [self.task.outputs.index(c) for c in channels]]
 
     def training_set(self, data: Dataset) -> Dataset:
-        """``data`` as used for learning (resampled if the task says so)."""
-        return data.resample(self.task.resample) if self.task.resample else data
+        """``data`` as used for learning: with the task's ``resample: n``, each demonstration cut
+        to n evenly spaced samples; one with n or fewer samples keeps its own (resampling never
+        invents samples between the recorded ones)."""
+        n = self.task.resample
+        return data.map(lambda d: d.resample(n) if len(d) > n else d) if n else data
 
     def new_policy(self, spec: Any = None) -> Any:
         """A fresh, unfitted policy built from ``spec`` (default: the task's policy spec)."""

@@ -16,7 +16,8 @@ from lfdkit.spec.types import MAX_ITER, MAX_RESTARTS, NonNegativeInt, PositiveFl
 Optimize = Annotated[bool, Field(description="fit hyperparameters by maximising the log marginal likelihood")]
 Restarts = Annotated[NonNegativeInt, Field(le=MAX_RESTARTS, description="extra random restarts of the optimiser")]
 NormalizeY = Annotated[bool, Field(description="standardise each output before fitting")]
-Replication = Annotated[Literal["auto", "off"], Field(description="exploit replicated inputs (thesis 6.5)")]
+Replication = Annotated[Literal["auto", "off"], Field(description="exploit replicated inputs (thesis 6.5): rows equal within "
+                                                     "1e-12 of each input column's range, snapped to one; off: the plain GP")]
 MaxIter = Annotated[PositiveInt, Field(le=MAX_ITER, description="L-BFGS-B iterations per start")]
 Seed = Annotated[NonNegativeInt, Field(description="seed of the random restarts")]
 

@@ -29,6 +29,7 @@ from lfdkit.errors import NotPositiveDefiniteError
 from lfdkit.gp.kernels.base import Kernel, as_tensor, pd_hints
 from lfdkit.gp.linalg import cho_solve, logdet_from_cholesky, safe_cholesky, tri_solve
 from lfdkit.gp.params import DTYPE, Parameter
+from lfdkit.gp.memory import check_dense_size
 from lfdkit.gp.replication import (
     Reduced,
     Replicates,
@@ -226,6 +227,7 @@ class ExactGP:
         else:
             rep = replicates if replicates is not None else find_replicates(self.X.numpy())
             self.replicates = rep if rep.n < rep.N else None
+        check_dense_size(self.replicates.n if self.replicates is not None else int(self.X.shape[0]))
         self._post = None
 
     def noise_vector(self) -> torch.Tensor:

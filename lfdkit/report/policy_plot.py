@@ -10,7 +10,6 @@ folder when there (``outputs``, ``units``), else ``--outputs`` or ``output 1..m`
 from __future__ import annotations
 
 import itertools
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -67,9 +66,11 @@ def _value(var: Any, text: str) -> Any:
 
 def _run_report(policy_dir: Path) -> Mapping[str, Any]:
     path = policy_dir.parent / "report.json"
+    from lfdkit.safeio import read_json
+
     try:
-        data = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
-    except (OSError, ValueError):
+        data = read_json(path, "a run's report.json") if path.is_file() else {}
+    except (OSError, ValueError, LfdkitError):
         return {}
     return data if isinstance(data, dict) else {}
 

@@ -96,9 +96,10 @@ def _column_problems(task: Any, data: Any) -> list[Problem]:
         if not lacking:
             continue
         have = sorted({c for d in data for c in d.channels} | {a for d in data for a in d.attrs})
-        problems.append((("inputs", i, "name"),
-                         f"{_names([n for n, _ in lacking], total)} lack the channel or attribute of {lacking[0][1][0]} "
-                         f"(channels and attrs found: {', '.join(have) or '-'})"))
+        who = _names([n for n, _ in lacking], total)
+        what = (f"lack channels: {lacking[0][1][0]}" if v.type == "se3"
+                else f"have no channel or attr {v.name!r}")
+        problems.append((("inputs", i, "name"), f"{who} {what} (channels and attrs found: {', '.join(have) or '-'})"))
     recorded = recorded_outputs(task.outputs, task.orientation_outputs)
     where: dict[str, tuple[Any, ...]] = {o: ("outputs", j) for j, o in enumerate(task.outputs)}
     for j, o in enumerate(task.orientation_outputs):

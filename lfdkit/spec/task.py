@@ -277,7 +277,8 @@ class TaskSpec(_Strict):
     demonstrations: Component("interface") = Field(description="where demonstrations come from")  # type: ignore[valid-type]
     resample: int | None = Field(
         None, strict=True, ge=2, le=MAX_RESAMPLE,
-        description="cut each training demonstration to this many evenly spaced samples before learning"
+        description="cut each training demonstration to this many evenly spaced samples before learning "
+                    "(one with fewer samples keeps its own: no samples are invented)"
     )
     derivatives: DerivativesSpec | None = Field(
         None, description="train on derivative observations too (policies that accept them, e.g. gp_derivative)"

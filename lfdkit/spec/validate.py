@@ -1,10 +1,14 @@
 """Validation of task files and component mappings, with readable error messages.
 
 Every problem becomes one line ``FILE:LINE:COL: dotted.field.path: message``
-(without ``FILE:LINE:COL`` when the mapping came from Python).
+(without ``FILE:LINE:COL`` when the mapping came from Python). A task file's problems are all
+reported in one pass, sorted by position (:func:`load_task_file`); ``lfdkit validate --data``
+adds the checks against the demonstrations (:mod:`lfdkit.spec.datacheck`).
 """
 
 from __future__ import annotations
+
+import re
 
 import functools
 from pathlib import Path
@@ -186,6 +190,11 @@ def load_task_file(path: str | Path) -> Any:
     source = load_yaml(path)
     if not isinstance(source.data, dict):
         raise SpecError([f"{source.path}:1:1: (top level): a task file must be a mapping of keys to values"])
+    if source.data and not set(map(str, source.data)) & set(TaskSpec.model_fields):
+        # not a task file at all (e.g. a path pointing at some other file): its keys are not echoed
+        raise SpecError([f"{source.path}:1:1: (top level): not an lfdkit task file: none of its "
+                         f"{len(source.data)} top-level key(s) is a task-file field (name, demonstrations, "
+                         "inputs, outputs, policy, ...)"])
     found: list[tuple[int, int, str]] = []
     try:
         task = TaskSpec.model_validate(source.data)
@@ -321,3 +330,33 @@ def _depends_on(loc: tuple[Any, ...], aside: list[tuple[Any, ...]]) -> bool:
 def _locate_problem(source: YamlSource, loc: tuple[Any, ...], msg: str) -> str:
     line, col, dotted = source.position(loc)
     return f"{source.path}:{line}:{col}: {dotted}: {msg}"
+
+
+_SETTING = re.compile(r"^([A-Za-z_]\w*(?:\.[A-Za-z_]\w*|\[\d+\])*): ")
+
+
+def locate_message(path: str | Path, message: str) -> str:
+    """``message`` of a run-time error that starts with a task setting (``evaluate.test_fraction:
+    ...``) prefixed with that setting's ``FILE:LINE:COL`` in the task file ``path``; else as it is.
+    The setting must be present in the file (a default that the file does not write is not
+    located), and a message that is located already is left alone."""
+    m = _SETTING.match(message)
+    if m is None:
+        return message
+    loc: list[Any] = []
+    for part in re.findall(r"[A-Za-z_]\w*|\[\d+\]", m.group(1)):
+        loc.append(int(part[1:-1]) if part.startswith("[") else part)
+    try:
+        source = load_yaml(path)
+    except (SpecError, OSError):
+        return message
+    data: Any = source.data
+    for elem in loc:  # every part must be in the file
+        if isinstance(data, dict) and elem in data:
+            data = data[elem]
+        elif isinstance(data, list) and isinstance(elem, int) and 0 <= elem < len(data):
+            data = data[elem]
+        else:
+            return message
+    line, col, _ = source.position(tuple(loc))
+    return f"{source.path}:{line}:{col}: {message}"

@@ -235,9 +235,21 @@ class YamlSource:
         return line, col, _dotted(parts)
 
 
+#: a mapping key echoed as it is in error messages: printable word characters, spaces, '.', '+', '-'
+_ECHOED_KEY = re.compile(r"[\w .+\-\[\]]{1,64}")
+
+
+def shown_key(key: str) -> str:
+    """``key`` as error messages show it: as it is when it is a short plain name, else
+    ``<key>``. A key with line breaks or control characters would split the one error line (or
+    send terminal escapes), and a long or odd one is likely content of some other file."""
+    return key if _ECHOED_KEY.fullmatch(key) and key.isprintable() else "<key>"
+
+
 def _dotted(parts: list[str]) -> str:
     out = ""
     for p in parts:
+        p = shown_key(p)
         out += p if p.startswith("[") or not out else f".{p}"
     return out or "(top level)"
 

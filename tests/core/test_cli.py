@@ -97,6 +97,7 @@ def test_run_small_task_outputs(task_file: Path, tmp_path: Path) -> None:
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_handwriting_task_end_to_end(tmp_path: Path) -> None:
     """The README's main example: LASA GShape, leave-one-demonstration-out over all 7."""
     shutil.copy(REPO / "tasks" / "handwriting.yaml", tmp_path / "handwriting.yaml")
@@ -159,6 +160,7 @@ FAILING_EVALUATION = ("evaluate:\n  protocol: leave_one_out\n",
                       "evaluate:\n  protocol: train_test\n  test: [d0, d1, d2, d3]\n")
 
 
+@pytest.mark.slow
 def test_failed_run_into_a_previous_run_folder(task_file: Path, tmp_path: Path) -> None:
     """The previous run's outputs are removed first: a failed run leaves no stale report.json beside its
     new policy/, the folder stays an lfdkit run folder (reused next time), and the user's files stay."""
@@ -183,6 +185,7 @@ def test_failed_run_into_a_previous_run_folder(task_file: Path, tmp_path: Path) 
     assert sorted(p.name for p in out.iterdir()) == [".lfdkit-run.json", "notes.txt", "policy", "report.json"]
 
 
+@pytest.mark.slow
 def test_default_run_folder_is_reused_after_a_failed_run(task_file: Path, tmp_path: Path) -> None:
     task_file.write_text(task_file.read_text().replace(*FAILING_EVALUATION))
     res = lfdkit_cli("run", "task.yaml", "--quiet", cwd=tmp_path)
@@ -209,3 +212,18 @@ def test_task_name_is_not_a_path(task_file: Path, tmp_path: Path) -> None:
     res = lfdkit_cli("run", "task.yaml", "--quiet", cwd=tmp_path)
     assert_user_error(res, "task.yaml:1:7: name: ", "is not a usable task name")
     assert not (tmp_path / "runs").exists() and not (tmp_path.parent / "escaped").exists()
+
+
+def test_validate_data_finds_what_the_file_alone_cannot(task_file: Path, tmp_path: Path) -> None:
+    """``validate --data`` loads the demonstrations: an output no demonstration records passes
+    plain validation and fails with --data (exit 1, one line at the setting, no traceback); the
+    matching file is still 'ok'."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(task_file.read_text().replace("outputs: [x, y]", "outputs: [x, z]"))
+    plain = lfdkit_cli("validate", str(bad))
+    assert plain.returncode == 0 and f"{bad}: ok" in plain.stdout
+    res = lfdkit_cli("validate", "--data", str(task_file), str(bad))
+    assert res.returncode == 1 and "Traceback" not in res.stdout + res.stderr
+    assert f"{task_file}: ok" in res.stdout and f"{bad}: ok" not in res.stdout
+    assert (f"{bad}:6:14: outputs[1]: demonstrations 'd0', 'd1', 'd2', 'd3' (4 of 4) have no channel 'z' "
+            "(channels found: x, y)") in res.stdout

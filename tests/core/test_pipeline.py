@@ -141,3 +141,15 @@ def test_derivative_column_follows_the_wrt_input(tmp_path: Path) -> None:
     s = np.linspace(0.05, 0.95, 7)
     d = policy.predict_derivative({"hand": ["right"] * 7, "phase": s})
     np.testing.assert_allclose(d.mean[:, 0], 2 * np.pi * np.cos(2 * np.pi * s), atol=0.1)
+
+
+def test_resample_never_invents_samples(task_file: Path, tmp_path: Path) -> None:
+    """``resample: n`` cuts demonstrations longer than n and keeps shorter ones as recorded
+    (the 60-sample demonstrations of the fixture are not upsampled to 500)."""
+    import lfdkit
+    from tests.conftest import VALID_TASK
+
+    for n, per_demo in ((30, 30), (500, 60)):
+        task_file.write_text(VALID_TASK.replace("seed: 1\n", f"seed: 1\nresample: {n}\n"))
+        report = lfdkit.run(task_file, out=tmp_path / f"out{n}", progress=False)
+        assert report["details"]["fit"]["N"] == 4 * per_demo

@@ -41,6 +41,7 @@ def test_init_into_an_empty_folder_is_fine(tmp_path: Path) -> None:
     assert len(init_project(tmp_path)) == 3
 
 
+@pytest.mark.slow
 def test_cli_init_then_run(tmp_path: Path) -> None:
     root = tmp_path / "proj"
     r = subprocess.run([sys.executable, "-m", "lfdkit", "init", str(root)], capture_output=True, text=True)

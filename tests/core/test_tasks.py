@@ -14,6 +14,7 @@ import lfdkit
 REPO = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow
 def test_door_task_end_to_end(tmp_path: Path) -> None:
     pytest.importorskip("lfdkit_tiago")
     shutil.copy(REPO / "tasks" / "door.yaml", tmp_path / "door.yaml")

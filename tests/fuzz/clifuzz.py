@@ -61,8 +61,8 @@ def fuzz_settings(default_examples: int) -> settings:
                                            HealthCheck.data_too_large, HealthCheck.large_base_example])
 
 
-#: Seconds one CLI call may take before it counts as a hang.
-CALL_LIMIT_S = 20.0
+#: Seconds one CLI call may take before it counts as a hang (``LFDKIT_FUZZ_CALL_LIMIT_S``).
+CALL_LIMIT_S = float(os.environ.get("LFDKIT_FUZZ_CALL_LIMIT_S", "20") or 20)
 
 # ------------------------------------------------------------------ the sandbox
 
@@ -284,7 +284,7 @@ def check_output(c: Call, names: tuple[str, ...]) -> None:
         assert lines, "validate printed nothing"
         if c.rc == 0:
             assert lines[-1].endswith(": ok"), f"validate exited 0 but said {lines[-1]!r}"
-            problems = [ln for ln in lines[:-1]]
+            problems = lines[:-1]
         else:
             problems = lines
         for ln in problems:

@@ -34,6 +34,8 @@ from hypothesis import strategies as st
 from clifuzz import (OUT_MODES, TINY_TASK, Call, check_output, demo_csv, fuzz_settings, make_world, outside,
                      run_and_check, sandbox_names, snapshot)
 
+pytestmark = pytest.mark.slow  # hypothesis fuzzing: deselect with -m 'not slow'
+
 NPZ_TASK = TINY_TASK.replace("demos/*.csv", "demos/*.npz")
 
 
@@ -352,7 +354,7 @@ def apply_npz_edits(path: Path, i: int, edits: list[tuple[str, Any]]) -> None:
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED) as z:
         for name, data in members.items():
             z.writestr(name, data)
-    for kind, arg in edits:
+    for kind, arg in sorted(edits, key=lambda e: e[0] == "kind"):  # the wrong kind of file last
         if kind == "bytes":
             how, where, junk = arg
             data = bytearray(path.read_bytes())

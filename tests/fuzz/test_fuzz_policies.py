@@ -32,6 +32,8 @@ from hypothesis import strategies as st
 import lfdkit
 from lfdkit.errors import LfdkitError
 
+pytestmark = pytest.mark.slow  # hypothesis fuzzing: deselect with -m 'not slow'
+
 #: ``LFDKIT_FUZZ_EXAMPLES=500`` for a longer, randomised search (the default run is short and
 #: gives the same examples every time).
 _EXAMPLES = int(os.environ.get("LFDKIT_FUZZ_EXAMPLES", "0") or 0)

@@ -30,6 +30,8 @@ from hypothesis import strategies as st
 from clifuzz import (EXAMPLES, OUT_MODES, TINY_TASK, Call, call, check_output, fuzz_settings, make_world,
                      outside, run_and_check, sandbox_names, snapshot)
 
+pytestmark = pytest.mark.slow  # hypothesis fuzzing: deselect with -m 'not slow'
+
 REPO_TASKS = Path(__file__).resolve().parents[2] / "tasks"
 
 
@@ -235,7 +237,8 @@ def text_edits(draw: Any) -> list[tuple[str, Any]]:
             arg = (draw(st.sampled_from([2, 50, 99, 100, 101, 150, 1000, 20000])),
                    draw(st.sampled_from(["list", "map", "block"])), draw(st.booleans()))
         elif kind == "keys":
-            arg = draw(st.sampled_from([1, 100, 5000, 50000]))
+            # 50000 keys take ~8 s to validate on an idle core (bounded, but slow: long runs only)
+            arg = draw(st.sampled_from([1, 100, 5000] + ([50000] if EXAMPLES else [])))
         elif kind == "size":
             arg = draw(st.sampled_from([2 * 1024 * 1024 - 200, 2 * 1024 * 1024 + 1, 3 * 1024 * 1024]))
         else:
@@ -411,10 +414,6 @@ def test_validate_many_files_at_once(template_out, capsys):
         assert c.rc == 1
 
 
-@pytest.mark.xfail(strict=True, reason="known failure found by this fuzz suite (issue 12): a mapping key holding "
-                   "a line break or a control character is echoed raw into the error's dotted path "
-                   "(lfdkit/spec/yamlsource.py _dotted), so the one error line splits in two and terminal "
-                   "escapes reach the terminal")
 def test_a_key_with_control_characters_stays_one_line(capsys):
     """Reproducer: ``policy: {type: gp, kernel: {type: se}, "c\\nd": 1, "a\\x1b[31m": 2}``."""
     with world(None, "absent") as box:
@@ -427,9 +426,6 @@ def test_a_key_with_control_characters_stays_one_line(capsys):
         assert "\x1b" not in c.out, c.out
 
 
-@pytest.mark.xfail(strict=True, reason="known failure found by this fuzz suite (issue 12): a train_test "
-                   "test_fraction that validates (0 < f < 1) but leaves no test demonstration of the 3 fails at run "
-                   "time with 'evaluate.test_fraction: ...' and no FILE:LINE:COL (lfdkit/evaluation.py)")
 def test_a_test_fraction_that_leaves_no_test_demonstration_is_located(capsys):
     """Reproducer: the tiny task with ``evaluate: {protocol: train_test, test_fraction: 0.01}``."""
     with world(None, "absent") as box:
@@ -437,11 +433,6 @@ def test_a_test_fraction_that_leaves_no_test_demonstration_is_located(capsys):
         run_and_check(capsys, box, "absent")
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="known failure found by this fuzz suite (issue 12): 'resample: 100000' (the largest "
-                   "allowed) with 3 demonstrations of 8 samples validates, and the run asks torch for 80 GB (a "
-                   "GP on 100000 invented samples); under a 3 GiB cap it is one line naming \"policy 'gp'\" and "
-                   "the allocator, not the task file")
 def test_a_resample_count_too_large_to_learn_is_refused_with_a_location(capsys):
     """Reproducer: the tiny task with ``resample: 100000``."""
     with world(None, "absent") as box:
@@ -500,10 +491,6 @@ def test_out_is_a_place_lfdkit_must_not_write(capsys, kind):
         assert snapshot(box.world) == before
 
 
-@pytest.mark.xfail(strict=True, reason="known failure found by this fuzz suite (issue 12): a task file that is a "
-                   "link to another file (say /etc/shadow) has every line of that file echoed back as an 'unknown "
-                   "key' (lfdkit/spec/validate.py format_errors, yamlsource.py _dotted); data files echo only short "
-                   "plain names (docs/data-format.md), task files do not")
 def test_a_task_file_linked_to_a_secret_does_not_echo_it(capsys):
     """Reproducer: ``ln -s /etc/shadow task.yaml; lfdkit validate task.yaml`` prints every line of it."""
     with world(None, "absent") as box:

@@ -354,3 +354,16 @@ def test_arrays_that_are_not_a_regular_file(copy):
     (copy / "arrays.npz").unlink()
     (copy / "arrays.npz").symlink_to("/dev/zero")
     load_fails(copy, r"p/arrays\.npz: cannot read the saved arrays: not a regular file")
+
+
+@pytest.mark.parametrize("name", ["policy.json", "inputs.json"])
+def test_json_files_that_are_fifos_or_too_deep_are_refused(copy, name):
+    import os
+
+    target = copy / name
+    target.unlink(missing_ok=True)  # the fixture's policy has no inputs.json
+    os.mkfifo(target)  # reading it would block for ever
+    load_fails(copy, "regular file|not a file|FIFO|fifo")
+    target.unlink()
+    target.write_text("[" * 5000 + "]" * 5000)
+    load_fails(copy, "deep|nest")

@@ -235,3 +235,31 @@ def test_via_point_widths_at_apply(inputs: list, outputs: list, message: str) ->
     adapted = good.apply(policy)
     assert adapted.input_dim == 1 and adapted.output_dim == 2
     assert adapted.predict(np.array([[0.5]])).mean.shape == (1, 2)
+
+
+def test_every_failing_kernel_of_a_combination_is_named_at_its_own_line(tmp_path: Path) -> None:
+    """A product whose factors fail for different reasons names each factor (the product used to
+    be reported once, with the first factor's error only); one that builds but mismatches is found
+    beside one that does not build."""
+    kernel = ("\n    type: product\n    kernels:\n"
+              "      - {type: se, lengthscale: [1.0, 2.0], active_dims: [phase]}\n"
+              "      - {type: se3, active_dims: [size]}\n"
+              "      - {type: compound_symmetry, levels: 3, active_dims: [letter]}\n"
+              "      - {type: matern, nu: 2.5, active_dims: [phase]}")
+    found = problems(tmp_path, TASK.replace(" KERNEL", kernel))
+    assert len(found) == 3, found
+    se, se3, cs = found
+    assert ":13:9: policy.kernel.kernels[0]: this kernel does not fit the 1 design column(s) it sees " \
+           "[phase (real)]: SE has 2 lengthscales but the inputs have 1 columns" in se
+    assert ":14:9: policy.kernel.kernels[1]: " in se3 and "se3 needs 6 columns" in se3
+    assert ":15:43: policy.kernel.kernels[2].levels: compound_symmetry kernel has 3 level(s)" in cs
+
+
+def test_a_kernel_that_fails_to_build_inside_a_wrapper_is_named() -> None:
+    """Only the kernel that cannot be built is named, inside the kernels holding it."""
+    spec = validate_component("policy", {"type": "gp", "kernel": {"type": "sum", "kernels": [
+        {"type": "se"}, {"type": "cosine", "beta": 4.0}]}})
+    from lfdkit.spec.task import VariableSpec
+
+    (loc, msg), = kernel_problems(spec, [VariableSpec(name="phase")])
+    assert loc == ("policy", "kernel", "kernels", 1) and "'beta': initial value 4.0" in msg

@@ -376,3 +376,119 @@ def test_relative_pattern_leaving_the_task_folder(tmp_path: Path) -> None:
     assert msg.endswith(":5:10: demonstrations.paths: Value error, '../elsewhere/*.npz': a relative pattern "
                         "stays inside the task file's folder, so '..' is not allowed; write an absolute path "
                         "(or ~/...) for files elsewhere"), msg
+
+
+# --- one pass: every problem that is knowable, sorted by position --------------------------------
+
+MANY_PROBLEMS = """\
+name: many
+colour: blue
+demonstrations: {type: files, paths: [demos/*.npz]}
+inputs:
+  - {name: phase}
+  - {name: goal}
+  - {name: side, type: categorical, levels: [left, right]}
+outputs: [x, y]
+policy:
+  type: gp
+  kernel:
+    type: product
+    kernels:
+      - {type: matern, nu: 2.5, lengthscale: -0.2, active_dims: [phase]}
+      - {type: se, lengthscale: [0.3, 0.3, 0.3], active_dims: [goal]}
+      - {type: compound_symmetry, levels: 3, active_dims: [side]}
+adapt:
+  - type: via_points
+    points:
+      - {input: [1.0, 0.2], output: [0.4, 0.1]}
+evaluate:
+  protocol: leave_one_out
+  metrics: [rmse, rsme]
+  options: {bogus: 1}
+"""
+
+
+def test_every_problem_in_one_pass_sorted_by_position(tmp_path: Path) -> None:
+    """An unknown key, a bad kernel setting, a kernel/input mismatch (two kernels), a via-point of
+    the wrong width, a bad metric name and a protocol option: all in one run (they used to take
+    three rounds: schema errors hid the task-level checks, and the first failing kernel of a
+    product hid the others)."""
+    problems = problems_of(tmp_path, MANY_PROBLEMS)
+    expected = [
+        ":2:1: colour: unknown key",
+        ":14:46: policy.kernel.kernels[0].lengthscale: Input should be greater than 0, got -0.2",
+        ":15:9: policy.kernel.kernels[1]: this kernel does not fit the 1 design column(s) it sees [goal (real)]",
+        ":16:43: policy.kernel.kernels[2].levels: compound_symmetry kernel has 3 level(s), but input 'side' has 2",
+        ":20:17: adapt[0].points[0].input: via-point 0: its input has 2 value(s), but the policy has 3 input",
+        ":23:19: evaluate.metrics[1]: unknown metric 'rsme'",
+        ":24:20: evaluate.options.bogus: protocol 'leave_one_out' has no option 'bogus'",
+    ]
+    assert len(problems) == len(expected), problems
+    for line, fragment in zip(problems, expected):
+        assert fragment in line, (fragment, line)
+
+
+def test_checks_that_depend_on_an_invalid_input_are_skipped(tmp_path: Path) -> None:
+    """With an input's type invalid, the kernels cannot be judged against the inputs (the kernel
+    would be checked against a default type the file does not give): only checks independent of
+    the inputs run, e.g. the metric names."""
+    text = (MANY_PROBLEMS.replace("{name: goal}", "{name: goal, type: reall}")
+            .replace("lengthscale: -0.2", "lengthscale: 0.2"))
+    problems = problems_of(tmp_path, text)
+    assert [p.split(": ", 1)[0].rsplit(":", 2)[1:] for p in problems] == [["2", "1"], ["6", "24"], ["23", "19"],
+                                                                         ["24", "20"]], problems
+    assert "inputs[1].type: Input should be 'real', 'integer', 'categorical' or 'se3'" in problems[1]
+
+
+def test_a_missing_required_section_leaves_only_schema_errors(tmp_path: Path) -> None:
+    """Without a policy there is no task to check against: only the schema errors are reported
+    (documented in docs/getting-started.md)."""
+    text = MANY_PROBLEMS.split("policy:")[0] + "evaluate: {metrics: [rsme], colour: 1}\n"
+    problems = problems_of(tmp_path, text)
+    assert [p.split(": ", 1)[1] for p in problems] == [
+        "policy: required field is missing", "colour: unknown key", "evaluate.colour: unknown key"], problems
+
+
+def test_a_value_set_aside_does_not_invent_problems(tmp_path: Path) -> None:
+    """An invalid active_dims is set aside; the kernel would then see every column (the default)
+    and mismatch the categorical input: that is not reported, only the real error."""
+    text = MANY_PROBLEMS.replace("active_dims: [goal]}", "active_dims: []}").replace(
+        "      - {type: compound_symmetry, levels: 3, active_dims: [side]}\n", "")
+    text = text.replace("lengthscale: [0.3, 0.3, 0.3]", "lengthscale: 0.3").replace("colour: blue\n", "")
+    text = text.replace("lengthscale: -0.2", "lengthscale: 0.2")
+    text = text.replace("input: [1.0, 0.2]", "input: [1.0, 0.2, left]").replace("[rmse, rsme]", "[rmse]")
+    text = text.replace("  options: {bogus: 1}\n", "")
+    (msg,) = problems_of(tmp_path, text)
+    assert "policy.kernel.kernels[1].active_dims: Value error, active_dims is empty" in msg, msg
+
+
+def test_locate_message_points_at_a_setting_the_file_writes(tmp_path) -> None:
+    from lfdkit.spec.validate import locate_message
+
+    f = tmp_path / "t.yaml"
+    f.write_text("name: t\nevaluate:\n  protocol: train_test\n  test_fraction: 0.01\n")
+    msg = "evaluate.test_fraction: 0.01 of 3 demonstrations leaves no test demonstration"
+    assert locate_message(f, msg) == f"{f}:4:18: {msg}"
+    # a setting the file does not write, or a message that names no setting, stays as it is
+    assert locate_message(f, "evaluate.stratify: x") == "evaluate.stratify: x"
+    assert locate_message(f, "no demonstration files match") == "no demonstration files match"
+
+
+def test_keys_that_are_not_plain_names_are_not_echoed(tmp_path) -> None:
+    f = tmp_path / "t.yaml"
+    f.write_text('name: t\nouterkey: 1\n"c\\nd": 2\n"$6$secret:hash": 3\n')
+    with pytest.raises(SpecError) as err:
+        load_task_file(f)
+    text = "\n".join(err.value.problems)
+    assert "outerkey: unknown key" in text
+    assert "secret" not in text and "c\nd" not in text
+    assert text.count("<key>: unknown key") == 2
+
+
+def test_a_file_with_no_task_field_is_not_a_task_file(tmp_path) -> None:
+    f = tmp_path / "t.yaml"
+    f.write_text("root:x:0:0:::\ndaemon:*:1:::\n")
+    with pytest.raises(SpecError) as err:
+        load_task_file(f)
+    assert err.value.problems == [f"{f}:1:1: (top level): not an lfdkit task file: none of its 2 top-level key(s) "
+                                  "is a task-file field (name, demonstrations, inputs, outputs, policy, ...)"]
