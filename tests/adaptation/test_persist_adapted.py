@@ -184,5 +184,5 @@ def test_corrupt_policy_adapted_json_is_a_data_error(task_file: Path, tmp_path: 
     lfdkit.run(task_file, out=out)
     meta = out / "policy_adapted" / "policy.json"
     meta.write_text(meta.read_text()[:-20])
-    with pytest.raises(DataError, match=r"policy_adapted[/\\]policy\.json: cannot read the saved policy"):
+    with pytest.raises(DataError, match=r"policy_adapted[/\\]policy\.json:\d+:\d+: invalid JSON .*saved policy"):
         lfdkit.load_policy(out / "policy_adapted")
