@@ -32,6 +32,8 @@ from lfdkit.errors import LfdkitError, SpecError
 
 EXIT_USER_ERROR = 2
 EXIT_INTERRUPTED = 130
+#: ``lfdkit validate`` prints at most this many problems of one file, then a line counting the rest
+MAX_PROBLEM_LINES = 200
 
 
 def _non_negative_int(text: str) -> int:
@@ -85,18 +87,43 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    _set_threads(args.threads)
-    from lfdkit.pipeline import run_task
-    from lfdkit.spec.validate import load_task_file
+def _claim_previous_run(out: Path | None, allow_existing: bool = False) -> runfolder.RunFolder | None:
+    """With ``--out`` naming an earlier lfdkit run folder: lock it and remove its ``report.json``
+    before anything else (validation, imports), so that a rerun that fails or is interrupted
+    early never leaves the earlier report looking current. None for a new or foreign folder
+    (``run_task`` checks those), and without ``--out`` (the folder is known after validation)."""
+    if out is None or not out.is_dir():
+        return None
+    folder = runfolder.RunFolder(out, task=f"(task file {out.name} not yet validated)", allow_existing=allow_existing)
+    try:
+        folder.begin()  # only an lfdkit run folder is locked and its report removed
+    except KeyboardInterrupt:  # raised as begin's critical section ends: the folder is claimed
+        if folder.locked:
+            folder.close("interrupted")
+        raise
+    return folder if folder.locked else None
 
-    task = load_task_file(args.task)
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    early = _claim_previous_run(args.out, args.allow_existing)
+    try:
+        _set_threads(args.threads)
+        from lfdkit.pipeline import run_task
+        from lfdkit.spec.validate import load_task_file
+
+        task = load_task_file(args.task)
+    except BaseException as exc:
+        if early is not None:
+            interrupted = isinstance(exc, KeyboardInterrupt) or runfolder.interrupt_requested()
+            early.close("interrupted" if interrupted else "failed",
+                        None if interrupted else (str(exc).strip().splitlines() or [type(exc).__name__])[0])
+        raise
     for line in task._warning_lines:
         print(line, file=sys.stderr)
     out = args.out if args.out is not None else Path("runs") / task.name
-    try:
+    try:  # run_task takes the claimed folder over (and closes it with the outcome)
         report = run_task(task, out=out, seed=args.seed, progress=not args.quiet,
-                          allow_existing=args.allow_existing)
+                          allow_existing=args.allow_existing, folder=early)
     except LfdkitError as exc:  # a run-time error about a setting points at it in the task file
         from lfdkit.spec.validate import locate_message
 
@@ -112,6 +139,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _position(line: str) -> tuple[int, int]:
+    """(line, column) of a ``FILE:LINE:COL: ...`` problem line ((0, 0) without one)."""
+    import re
+
+    m = re.match(r"^.*?:(\d+):(\d+): ", line)
+    return (int(m.group(1)), int(m.group(2))) if m else (0, 0)
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     from lfdkit.spec.validate import load_task_file
 
@@ -121,8 +156,18 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             task = load_task_file(path)
         except SpecError as exc:
             bad += 1
-            for line in exc.problems:
+            lines = list(exc.problems)
+            if args.data and getattr(exc, "task", None) is not None:
+                # the data checks that do not depend on the invalid values, in the same pass
+                from lfdkit.spec.datacheck import data_problems
+                from lfdkit.spec.yamlsource import load_yaml
+
+                lines = sorted(lines + data_problems(exc.task, load_yaml(path), exc.aside), key=_position)
+            for line in lines[:MAX_PROBLEM_LINES]:
                 print(line)
+            if len(lines) > MAX_PROBLEM_LINES:
+                print(f"{path}: {len(lines) - MAX_PROBLEM_LINES} more problem(s) not shown "
+                      f"(the first {MAX_PROBLEM_LINES} are above)")
         else:
             for line in task._warning_lines:  # valid; these do not change the exit status
                 print(line)

@@ -44,6 +44,12 @@ class NoOptions(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+#: Upper bound of ``online_adaptation``'s ``max_obs``. Each step conditions on at most ``max_obs``
+#: observed samples, a dense ``max_obs x max_obs`` float64 covariance (8 TB at 1e6), so no larger
+#: value can be meant; it is refused at validation (e.g. a typo such as 10**20).
+MAX_OBS = 1_000_000
+
+
 class OnlineAdaptationOptions(BaseModel):
     """``evaluate.options`` of ``online_adaptation``."""
 
@@ -52,7 +58,8 @@ class OnlineAdaptationOptions(BaseModel):
     step: PositiveInt = Field(5, description="adapt every step phase samples (fewer than the samples of "
                                              "a held-out demonstration)")
     via_variance: PositiveFloat = Field(1e-6, description="via-point variance of each observation, output units^2")
-    max_obs: PositiveInt = Field(200, description="at most this many observed samples per step")
+    max_obs: PositiveInt = Field(200, le=MAX_OBS, description="at most this many observed samples per step "
+                                                              "(1 to 1000000: more would not fit in memory)")
 
 
 def protocol(*, uses: tuple[str, ...] = (), options: type[BaseModel] = NoOptions
@@ -258,27 +265,51 @@ def _stratified_split(ctx: RunContext) -> tuple[Dataset, Dataset]:
                             f"{held}; the training set is empty: leave at least one out of 'test'")
         return train, test
     rng = np.random.default_rng(ctx.seed)  # the same split for every variant
+    buckets = strata(data, spec.stratify)
+    problem = split_size_problem(buckets, spec.test_fraction, spec.stratify)
+    if problem is not None:
+        raise DataError(f"evaluate.test_fraction: {problem}")
+    test: list[str] = []
+    for names, k in zip(buckets.values(), test_counts(buckets, spec.test_fraction)):
+        test += [names[i] for i in rng.choice(len(names), size=k, replace=False)]
+    return data.split(test)
+
+
+def strata(data: Any, stratify: list[str] | None) -> dict[tuple[Any, ...], list[str]]:
+    """The names of the demonstrations ``data`` grouped by their values of the ``stratify``
+    attributes (one group of all of them without ``stratify``), in the order met."""
     buckets: dict[tuple[Any, ...], list[str]] = {}
     for d in data:
         try:
-            key = tuple(d.attrs[a] for a in spec.stratify or ())
+            key = tuple(d.attrs[a] for a in stratify or ())
         except KeyError as exc:
             raise DataError(f"evaluate.stratify: demonstration {d.name!r} has no attribute {exc.args[0]!r}") from None
         buckets.setdefault(key, []).append(d.name)
-    test: list[str] = []
-    for names in buckets.values():
-        k = int(round(spec.test_fraction * len(names)))
-        test += [names[i] for i in rng.choice(len(names), size=k, replace=False)]
-    if not test or len(test) == len(data):
-        part = "test" if not test else "training"
-        strata = ""
-        if spec.stratify:
-            sizes = sorted(len(v) for v in buckets.values())
-            strata = (f" (evaluate.stratify {list(spec.stratify)}: {len(buckets)} groups of sizes {sizes}, "
-                      f"round(test_fraction * size) demonstrations tested in each)")
-        raise DataError(f"evaluate.test_fraction: {spec.test_fraction} of the {len(data)} demonstrations leaves no "
-                        f"{part} demonstration{strata}")
-    return data.split(test)
+    return buckets
+
+
+def test_counts(buckets: dict[tuple[Any, ...], list[str]], test_fraction: float) -> list[int]:
+    """How many demonstrations of each group :func:`strata` the random ``train_test`` split tests:
+    ``round(test_fraction * size)`` each."""
+    return [int(round(test_fraction * len(names))) for names in buckets.values()]
+
+
+def split_size_problem(buckets: dict[tuple[Any, ...], list[str]], test_fraction: float,
+                       stratify: list[str] | None = None) -> str | None:
+    """Why the random ``train_test`` split of ``buckets`` (:func:`strata`) at ``test_fraction``
+    cannot be made (it tests no demonstration, or every one), else ``None``. Used by the run and by
+    ``lfdkit validate --data`` alike (without the ``evaluate.test_fraction:`` prefix)."""
+    total = sum(len(names) for names in buckets.values())
+    tested = sum(test_counts(buckets, test_fraction))
+    if 0 < tested < total:
+        return None
+    part = "test" if tested == 0 else "training"
+    groups = ""
+    if stratify:
+        sizes = sorted(len(v) for v in buckets.values())
+        groups = (f" (evaluate.stratify {list(stratify)}: {len(buckets)} groups of sizes {sizes}, "
+                  f"round(test_fraction * size) demonstrations tested in each)")
+    return f"{test_fraction} of the {total} demonstrations leaves no {part} demonstration{groups}"
 
 
 def _train_test(ctx: RunContext) -> list[Fold]:
@@ -287,11 +318,17 @@ def _train_test(ctx: RunContext) -> list[Fold]:
     part only, every recorded sample of the test part scored. With ``splits`` and none of ``test``,
     ``test_fraction``, ``stratify`` given, only the named splits are run (no random split)."""
     spec = ctx.task.evaluate
-    if spec.splits and not {"test", "test_fraction", "stratify"} & spec.model_fields_set:
+    if not runs_main_split(spec):
         return []
     train, test = _stratified_split(ctx)
     ctx.details["split"] = {"train": train.names, "test": test.names}
     return [("test", train, test)]
+
+
+def runs_main_split(spec: Any) -> bool:
+    """Whether ``train_test`` with the ``evaluate`` settings ``spec`` makes its main split (``test``
+    or the random ``test_fraction`` one): not when only named ``splits`` are given."""
+    return not (spec.splits and not {"test", "test_fraction", "stratify"} & spec.model_fields_set)
 
 
 def matches(d: Any, selector: dict[str, list[Any]]) -> bool:
@@ -369,7 +406,7 @@ def online_adaptation(ctx: RunContext) -> None:
     held-out demonstrations take no part in the alignment and are used at their own phase, every
     recorded sample. Options: ``step`` (samples, integer >= 1 and fewer than a
     held-out demonstration's samples, default 5), ``via_variance`` (output units squared, > 0,
-    default 1e-6), ``max_obs`` (integer >= 1, default 200)."""
+    default 1e-6), ``max_obs`` (integer 1 to 1000000, default 200)."""
     from lfdkit.adaptation.online import online_adaptation_mspe
 
     if ctx.holdout is None:

@@ -115,11 +115,11 @@ class InputSchema:
             if not lacking:
                 continue
             if v.type == "se3":
-                problems.append(f"se3 input {v.name!r} needs channels {', '.join(v.columns)} "
-                                f"(axis-angle in rad, then translation); missing {', '.join(lacking)}")
+                problems.append(f"the channels {', '.join(v.columns)} of se3 input {v.name!r} "
+                                f"(axis-angle in rad, then translation), missing {', '.join(lacking)}")
             else:
-                problems.append(f"input {v.name!r}")
-        problems += [f"output {o!r}" for o in outputs if o not in have]
+                problems.append(f"a channel or attribute for input {v.name!r}")
+        problems += [f"a channel for output {o!r}" for o in outputs if o not in have]
         return problems
 
     def levels(self) -> dict[str, list[str]]:

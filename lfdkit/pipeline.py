@@ -265,18 +265,26 @@ class RunContext:
 
 
 def run_task(task: TaskSpec, out: str | Path | None = None, seed: int | None = None,
-             progress: bool = True, allow_existing: bool = False) -> dict[str, Any]:
+             progress: bool = True, allow_existing: bool = False,
+             folder: RunFolder | None = None) -> dict[str, Any]:
     """Run every stage the task asks for and return the report (also written to ``out/report.json``).
 
     ``out`` (default ``runs/<task name>``) must be new, empty or an lfdkit run folder;
     ``allow_existing`` lets lfdkit write beside files it did not make (it never deletes or replaces
-    them). The folder is locked for the run; see :mod:`lfdkit.runfolder`."""
+    them). The folder is locked for the run; see :mod:`lfdkit.runfolder`. ``folder``: the
+    :class:`RunFolder` of ``out`` when the caller claimed it already (the CLI does so before
+    validating the task file, so that an early failure leaves no earlier report behind)."""
     out_dir = Path(out) if out is not None else Path("runs") / task.name
     seed = task.seed if seed is None else seed
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+    bad_seed = isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
+    if bad_seed and folder is None:
         raise LfdkitError(f"seed: expected a whole number >= 0, got {seed!r}")
-    folder = RunFolder(out_dir, task.name, allow_existing=allow_existing)
+    if folder is None:
+        folder = RunFolder(out_dir, task.name, allow_existing=allow_existing)
+    folder.task = task.name
     with folder.session():  # checks (and, rerunning, lock + remove report.json); closed with the outcome
+        if bad_seed:  # a claimed folder is closed as failed
+            raise LfdkitError(f"seed: expected a whole number >= 0, got {seed!r}")
         ctx = RunContext(task=task, out_dir=out_dir, rng=np.random.default_rng(seed),
                          progress=StageProgress(progress), seed=int(seed))
         _acquire(ctx)
@@ -319,7 +327,7 @@ def _acquire(ctx: RunContext) -> None:
             d, problems = lacking[0]
             others = f"; {len(lacking) - 1} more demonstration(s) lack columns too" if len(lacking) > 1 else ""
             raise DataError(
-                f"demonstration {d.name!r} lacks the channels or attributes of the task's {'; '.join(problems)} "
+                f"demonstration {d.name!r} lacks what the task needs: {'; '.join(problems)} "
                 f"(channels: {', '.join(sorted(d.channels))}; attrs: {', '.join(sorted(d.attrs)) or '-'}){others}"
             )
         ctx.dataset = data

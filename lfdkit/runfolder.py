@@ -264,6 +264,11 @@ class RunFolder:
         self._foreign: set[str] = set()  #: top-level names present before this run wrote anything
         self._prepared = False
 
+    @property
+    def locked(self) -> bool:
+        """Whether this object holds the folder's lock (after :meth:`begin` on an lfdkit run folder)."""
+        return self._lock is not None
+
     # -- messages ------------------------------------------------------------------------------
     def _error(self, text: str) -> LfdkitError:
         return LfdkitError(f"--out {self.path}: {text}")
@@ -366,10 +371,12 @@ class RunFolder:
 
     @contextmanager
     def session(self) -> Iterator[RunFolder]:
-        """:meth:`begin`, the block, then :meth:`close` as ``succeeded``, ``failed`` (with the
+        """:meth:`begin` (unless it was called already: a folder claimed before validation, see
+        ``lfdkit.cli``), the block, then :meth:`close` as ``succeeded``, ``failed`` (with the
         error's first line) or ``interrupted``."""
         try:
-            self.begin()
+            if not self.locked:
+                self.begin()
             yield self
         except KeyboardInterrupt:
             self.close("interrupted")

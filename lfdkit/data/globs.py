@@ -129,6 +129,11 @@ def glob_files(pattern: str, base: Path, limit: int | None = None) -> list[Path]
         current = list(dict.fromkeys(found))
         if not current:
             return []
+    odd = [m for m in current if not m.is_file() and not m.is_dir()]
+    if odd:  # a FIFO, device, socket or broken link: never silently left out (nor read)
+        what = "a broken link" if odd[0].is_symlink() and not odd[0].exists() else "not a regular file"
+        raise DataError(f"paths pattern {pattern!r}: {odd[0]} is {what} (a demonstration file must be a "
+                        "regular file); move it away or narrow the pattern")
     return sorted(m for m in current if m.is_file())
 
 

@@ -3,7 +3,8 @@
 - ``demonstrations.png``: every output of every demonstration learnt from over its phase;
 - ``policy.png``: the policy mean with a 95% band per output over its phase (or ``t``), with the
   demonstrations behind it; with ``adapt``, the adapted policy and, dashed, the learnt one
-  before adaptation, and the via-points as crosses;
+  before adaptation, and the via-points as crosses, drawn at the demonstrations' task-variable
+  settings and at every via-point's own setting (in the via-point's colour);
 - ``path_xy.png`` (tasks with two outputs): the demonstrated paths and the
   policy's mean path with its 95% band (the same adapted / learnt / via-points as policy.png);
 - ``heldout.png``: the predictions of every fold's policy against each of its test
@@ -22,7 +23,8 @@ task's :class:`~lfdkit.inputs.InputSchema`, as in every other stage, so tasks wi
 categorical and SE(3) inputs are drawn too. At most :data:`MAX_SETTINGS` task-variable settings
 (or demonstrations, where an input varies along a demonstration) are drawn in policy.png and
 path_xy.png, and at most :data:`MAX_PANELS` folds in heldout.png; a plot that draws fewer than
-there are says so in its title.
+there are says so in its title (via-point settings are always among those drawn). Titles are
+fitted into their panel and the figure before a figure is written (:func:`fit_titles`).
 
 :func:`figures` builds the figures without writing them (tests inspect them); :func:`write_plots`
 writes them into the run folder.
@@ -126,7 +128,11 @@ def _settings(ctx: RunContext) -> tuple[list[tuple[str, np.ndarray, np.ndarray]]
     A phase-only policy is drawn on a dense phase grid; a policy with other inputs at the inputs
     of one demonstration per distinct setting of its task variables (attributes), or, where an
     input is read from channels that vary along a demonstration (an SE(3) pose), at the inputs of
-    each demonstration. Rows are encoded with the task's :class:`~lfdkit.inputs.InputSchema`.
+    each demonstration. Every via-point's setting (its inputs other than the phase or ``t``) is
+    drawn too, so that the policy is shown where it was adapted: a demonstrations' setting that
+    holds a via-point is always among those drawn, and a setting no demonstration has is drawn
+    on a grid over the phase (:func:`_via_settings`). Rows are encoded with the task's
+    :class:`~lfdkit.inputs.InputSchema`.
     """
     if ctx.input_names == ["phase"]:
         s = np.linspace(0.0, 1.0, 400)
@@ -138,17 +144,93 @@ def _settings(ctx: RunContext) -> tuple[list[tuple[str, np.ndarray, np.ndarray]]
     for d in ctx.dataset:
         key = d.name if per_demo else tuple((name, d.attrs[name]) for name in others)
         groups.setdefault(key, d)
-    shown = list(groups.items())[:MAX_SETTINGS]
+    keys = list(groups)
+    designs: dict[int, np.ndarray] = {}
+
+    def design(g: int) -> np.ndarray:
+        if g not in designs:
+            designs[g] = schema.design(Dataset([groups[keys[g]]]), ctx.task.outputs)[0]
+        return designs[g]
+
+    col = _abscissa_column(ctx)
+    keep = [j for j in range(schema.width) if j != col]
+    wanted: set[int] = set()  # demonstrations' settings that hold a via-point
+    new: list[tuple[str, np.ndarray]] = []  # via-point settings no demonstration has
+    for label, row in _via_settings(ctx):
+        hit = [] if per_demo else [g for g in range(len(keys))
+                                    if np.all(np.isclose(design(g)[0, keep], row[keep], rtol=1e-9, atol=1e-12))]
+        if hit:
+            wanted.add(hit[0])
+        else:
+            new.append((label, row))
+    new_shown = new[:MAX_SETTINGS]
+    wanted_shown = sorted(wanted)[:max(0, MAX_SETTINGS - len(new_shown))]
+    room = max(0, MAX_SETTINGS - len(new_shown) - len(wanted_shown))
+    rest = [g for g in range(len(groups)) if g not in wanted][:room]
+    chosen = sorted(set(wanted_shown) | set(rest))
     out = []
-    for key, d in shown:
-        X, _ = schema.design(Dataset([d]), ctx.task.outputs)
+    for g in chosen:
+        key, d = keys[g], groups[keys[g]]
         label = key if per_demo else ", ".join(f"{k}={_value(v)}" for k, v in key)
-        out.append((label, X, d.phase))
+        out.append((label, design(g), d.phase))
+    if new_shown and col is not None:
+        drawn = [design(g) for g in chosen] or [design(0)]  # via-point settings may fill every slot
+        lo = min([float(X[:, col].min()) for X in drawn] + [float(r[col]) for _, r in new_shown])
+        hi = max([float(X[:, col].max()) for X in drawn] + [float(r[col]) for _, r in new_shown])
+        grid = np.linspace(lo, hi, 200)
+        for label, row in new_shown:
+            X = np.tile(row, (len(grid), 1))
+            X[:, col] = grid
+            out.append((f"{label}, via-point" if label else "via-point", X, grid))
+    total = len(groups) + len(new)
     note = ""
-    if len(groups) > len(shown):
+    if total > len(out):
         what = "demonstrations" if per_demo else "task-variable settings"
-        note = f"{len(shown)} of {len(groups)} {what} drawn: the first {len(shown)}, named in the legend"
+        if new:
+            what += " (with the via-points')" if not per_demo else " and via-point inputs"
+        first = f"the first {len(rest)}" if rest else ""
+        n_via, via_shown = len(wanted) + len(new), len(wanted_shown) + len(new_shown)
+        via = ("those of the via-points" if via_shown == n_via
+               else f"{via_shown} of the {n_via} via-point settings (black crosses: not drawn)") if n_via else ""
+        which = " and ".join(t for t in (via, first) if t)
+        note = f"{len(out)} of {total} {what} drawn: {which}, named in the legend"
     return out, note
+
+
+def _via_settings(ctx: RunContext) -> list[tuple[str, np.ndarray]]:
+    """(label, encoded input row (D,)) of each distinct setting of the task variables (the inputs
+    other than the phase or ``t`` column) that a via-point of the policy is at, in order of first
+    appearance; labelled ``name=value`` with level names for categorical inputs. Empty without
+    via-points or without a phase/``t`` input to draw along."""
+    col = _abscissa_column(ctx)
+    if col is None:
+        return []
+    schema = ctx.schema
+    found: dict[tuple[float, ...], tuple[str, np.ndarray]] = {}
+    for Xv, _ in via_points(ctx.policy):
+        for row in Xv:
+            if row.shape != (schema.width,):
+                continue
+            key = tuple(float(v) for j, v in enumerate(row) if j != col)
+            if key in found:
+                continue
+            parts = []
+            for v, sl in schema.slices().items():
+                if sl.start <= col < sl.stop:
+                    continue
+                var = next(x for x in schema.variables if x.name == v)
+                vals = row[sl]
+                if var.type == "categorical" and var.levels:
+                    text = var.levels[int(round(float(vals[0])))]
+                elif var.type == "se3":
+                    text = "(" + ", ".join(f"{float(a):.3g}" for a in vals) + ")"
+                elif var.type == "integer":
+                    text = str(int(round(float(vals[0]))))
+                else:
+                    text = _value(float(vals[0]))
+                parts.append(f"{v}={text}")
+            found[key] = (", ".join(parts), row)
+    return list(found.values())
 
 
 def _value(v: Any) -> str:
@@ -452,8 +534,75 @@ def figures(ctx: RunContext) -> Iterator[tuple[str, Figure]]:
         yield "heldout.png", held
 
 
-def _save(fig: Any, ctx: RunContext, name: str) -> str:
+def _title_texts(fig: Any) -> list[tuple[Any, float]]:
+    """(title text artist, the width it may take in pixels) of every non-empty title of ``fig``:
+    each axes' title may take its column of the grid (figure width / columns), the
+    suptitle the figure's width."""
+    out = []
+    for ax in fig.axes:
+        if ax.axison and ax.title.get_text():
+            spec = ax.get_subplotspec()
+            cols = spec.get_gridspec().ncols if spec is not None else 1
+            out.append((ax.title, fig.bbox.width / cols))
+    sup = getattr(fig, "_suptitle", None)
+    if sup is not None and sup.get_text():
+        out.append((sup, fig.bbox.width))
+    return out
+
+
+def _fits(text: Any, room: float, renderer: Any, fig: Any) -> bool:
+    box = text.get_window_extent(renderer)
+    return box.width <= room and box.x0 >= fig.bbox.x0 - 0.5 and box.x1 <= fig.bbox.x1 + 0.5
+
+
+def _rewrap(text: Any, room: float, renderer: Any) -> None:
+    """Re-break ``text`` at its ``", "`` and spaces, greedily, into lines at most ``room`` pixels wide."""
+    lines: list[str] = []
+    for line in text.get_text().split("\n"):
+        # break after a comma (never inside "RMSE=0.1 mm"), and at spaces inside a piece that
+        # is too wide on its own
+        pieces: list[str] = []
+        for piece in line.replace(", ", ",\0").split("\0"):
+            text.set_text(piece)
+            pieces += piece.split(" ") if text.get_window_extent(renderer).width > room else [piece]
+        current = ""
+        for piece in pieces:
+            trial = f"{current} {piece}" if current else piece
+            text.set_text(trial)
+            if current and text.get_window_extent(renderer).width > room:
+                lines.append(current)
+                current = piece
+            else:
+                current = trial
+        lines.append(current)
+    text.set_text("\n".join(lines))
+
+
+def fit_titles(fig: Any) -> None:
+    """Make every title of ``fig`` fit inside the figure and within 90% of its column
+    (:func:`_title_texts`): re-broken into more (narrower) lines where too wide, then a smaller
+    font (down to 5 pt) where that is not enough; the layout is redone after each change.
+    Plumbing only: called by :func:`_save` before a figure is written."""
+    for _ in range(3):
+        fig.tight_layout()
+        renderer = fig.canvas.get_renderer()
+        bad = [(t, room) for t, room in _title_texts(fig) if not _fits(t, room, renderer, fig)]
+        if not bad:
+            return
+        for text, room in bad:
+            original = text.get_text()
+            for share in (0.9, 0.8, 0.7, 0.6, 0.5):  # narrower lines first, a smaller font last
+                text.set_text(original)
+                _rewrap(text, share * room, renderer)
+                if _fits(text, 0.9 * room, renderer, fig):
+                    break
+            while not _fits(text, 0.9 * room, renderer, fig) and text.get_fontsize() > 5:
+                text.set_fontsize(text.get_fontsize() - 0.5)
     fig.tight_layout()
+
+
+def _save(fig: Any, ctx: RunContext, name: str) -> str:
+    fit_titles(fig)
     try:
         if hasattr(ctx, "output_file"):  # a temporary file, recorded and moved into place when complete
             with ctx.output_file(name) as path:

@@ -15,9 +15,16 @@ checked: inputs (every missing channel or attribute of every demonstration, the 
 an ``se3`` input), outputs (with orientation outputs: their quaternion channels), derivative
 channels, categorical levels against the attribute values (or, for a categorical channel, the
 codes), text attributes read by real or integer inputs, integer inputs that are not whole
-numbers, and the demonstration selectors of ``evaluate`` (``holdout``, ``test``, ``stratify``,
-``splits``) against the names and attributes found. Only the interface is built, so nothing
-beyond what loading needs is imported (no policy, no evaluation, no report).
+numbers, the demonstration selectors of ``evaluate`` (``holdout``, ``test``, ``stratify``,
+``splits``) against the names and attributes found, ``train_test``'s ``test_fraction`` against
+the number of demonstrations learnt from (the run's rule,
+:func:`lfdkit.evaluation.split_size_problem`), and ``online_adaptation``'s ``options.step``
+against the held-out demonstrations' samples. Only the interface is built, so nothing beyond
+what loading needs is imported (no policy, no fitting, no report).
+
+A task file with schema errors is checked too, through its
+:class:`~lfdkit.spec.validate.TaskFileError`: the checks that depend on a value set aside wait
+(:data:`_DATA_DEPENDS`), the others are reported in the same pass.
 """
 
 from __future__ import annotations
@@ -222,6 +229,11 @@ def _evaluate_problems(task: Any, data: Any) -> list[Problem]:
             attrs = sorted({a for d in learning for a in d.attrs})
             problems.append((("evaluate", "stratify", j), f"no demonstration has an attr {key!r} to stratify "
                                                           f"by (attrs found: {', '.join(attrs) or '-'})"))
+    problems += _split_size_problems(ev, learning, bool(ev.stratify) and any(
+        loc[:2] == ("evaluate", "stratify") for loc, _ in problems))
+    kept = {d.name for d in learning}
+    if ev.protocol == "online_adaptation" and any(d.name not in kept for d in data):
+        problems += _step_problems(ev, [d for d in data if d.name not in kept])
     for name, split in ev.splits.items():
         loc = ("evaluate", "splits", name)
         found_train, train = _selector_problems((*loc, "train"), split.train, learning, f"split {name!r} train")
@@ -234,15 +246,84 @@ def _evaluate_problems(task: Any, data: Any) -> list[Problem]:
     return problems
 
 
-def data_problems(task: Any, source: YamlSource | None = None) -> list[str]:
-    """Every way ``task`` (a valid :class:`~lfdkit.spec.task.TaskSpec`) contradicts its
+def _split_size_problems(ev: Any, learning: list[Any], stratify_reported: bool) -> list[Problem]:
+    """The random ``train_test`` split (no ``test`` names) against the number of demonstrations
+    to learn from, with the run's own rule (:func:`lfdkit.evaluation.split_size_problem`): a
+    ``test_fraction`` that tests none of them, or all."""
+    from lfdkit.errors import DataError
+    from lfdkit.evaluation import runs_main_split, split_size_problem, strata
+
+    if ev.protocol != "train_test" or ev.test is not None or not runs_main_split(ev) or not learning:
+        return []
+    try:
+        buckets = strata(learning, ev.stratify)
+    except DataError as exc:  # some demonstrations lack a stratify attr (when none has it: reported)
+        return [] if stratify_reported else [(("evaluate", "stratify"), str(exc).removeprefix("evaluate.stratify: "))]
+    problem = split_size_problem(buckets, ev.test_fraction, ev.stratify)
+    return [] if problem is None else [(("evaluate", "test_fraction"), problem)]
+
+
+def _step_problems(ev: Any, held: list[Any]) -> list[Problem]:
+    """``online_adaptation``'s ``step`` against the samples of each held-out demonstration (the
+    run needs fewer: it adapts every ``step`` samples)."""
+    from lfdkit.evaluation import PROTOCOLS, option_problems
+
+    if option_problems(ev.protocol, ev.options):  # reported by plain validation
+        return []
+    opts = PROTOCOLS[ev.protocol].options.model_validate(ev.options)  # type: ignore[attr-defined]
+    short = [d for d in held if opts.step >= len(d)]
+    if not short:
+        return []
+    fewest = min(len(d) for d in short)
+    return [(("evaluate", "options", "step"),
+             f"{opts.step} is not fewer than the samples of the held-out {_names([d.name for d in short], len(held))} "
+             f"(fewest: {fewest}); online_adaptation adapts every 'step' samples of a held-out demonstration")]
+
+
+#: Which data checks depend on which sections, for a task file with schema errors (``aside``
+#: of :func:`data_problems`): a problem located under a key is reported only when nothing under
+#: the listed sections was set aside. ``evaluate`` as a whole, since e.g. ``holdout`` decides
+#: which demonstrations the split checks count. Loading itself needs ``demonstrations`` and
+#: ``seed``: with either set aside, no data check runs.
+_DATA_DEPENDS: dict[tuple[Any, ...], tuple[tuple[Any, ...], ...]] = {
+    ("inputs",): (("inputs",),),
+    ("outputs",): (("outputs",), ("orientation_outputs",)),
+    ("orientation_outputs",): (("outputs",), ("orientation_outputs",)),
+    ("derivatives",): (("derivatives",), ("outputs",)),
+    ("evaluate",): (("evaluate",),),
+    ("demonstrations",): (),
+}
+
+
+def _waits(loc: tuple[Any, ...], aside: Sequence[tuple[Any, ...]]) -> bool:
+    """Whether the data problem at ``loc`` depends on a value set aside (:data:`_DATA_DEPENDS`;
+    a section not listed there depends on every other section)."""
+    if any(tuple(a[:len(loc)]) == tuple(loc[:len(a)]) for a in aside):  # at, inside or above it
+        return True
+    keys = [k for k in _DATA_DEPENDS if tuple(loc[:len(k)]) == k]
+    if not keys:
+        return bool(aside)
+    return any(tuple(a[:len(d)]) == d for d in _DATA_DEPENDS[max(keys, key=len)] for a in aside)
+
+
+def data_problems(task: Any, source: YamlSource | None = None,
+                  aside: Sequence[tuple[Any, ...]] = ()) -> list[str]:
+    """Every way ``task`` (a :class:`~lfdkit.spec.task.TaskSpec`) contradicts its
     demonstrations, one line each, sorted by position: ``FILE:LINE:COL: setting: message`` with
-    ``source`` (the task file's :class:`YamlSource`), else ``setting: message``."""
+    ``source`` (the task file's :class:`YamlSource`), else ``setting: message``.
+
+    For a task file with schema errors, ``task`` and ``aside`` are those of its
+    :class:`~lfdkit.spec.validate.TaskFileError`: only the checks that do not depend on a value
+    set aside are reported (:data:`_DATA_DEPENDS`), and none at all when ``demonstrations`` or
+    ``seed`` was (the demonstrations could not be loaded as the run would load them)."""
+    if any(a[:1] in (("demonstrations",), ("seed",)) or not a for a in aside):
+        return []
     data, problems = acquire(task)
     if data is not None:
         problems += _column_problems(task, data)
         problems += _value_problems(task, data)
         problems += _evaluate_problems(task, data)
+    problems = [(loc, msg) for loc, msg in problems if not _waits(loc, aside)]
     out: list[tuple[int, int, str]] = []
     for loc, msg in problems:
         if source is not None:

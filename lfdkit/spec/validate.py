@@ -172,8 +172,22 @@ def validate_component(kind: str, mapping: Any) -> Any:
         raise SpecError(format_errors(exc, mapping)) from None
 
 
+class TaskFileError(SpecError):
+    """The problems of a task file (:func:`load_task_file`), with what could still be checked:
+    ``task``, the task validated without the values set aside (``None`` when a required section
+    had to go), and ``aside``, where those values were (locations in the file's data). ``lfdkit
+    validate --data`` runs the data checks that do not depend on them
+    (:func:`lfdkit.spec.datacheck.data_problems`)."""
+
+    def __init__(self, problems: list[str], task: Any = None, aside: list[tuple[Any, ...]] | None = None):
+        super().__init__(problems)
+        self.task = task
+        self.aside = list(aside or [])
+
+
 def load_task_file(path: str | Path) -> Any:
-    """Load and validate a task file; a :class:`SpecError` lists every problem, sorted by position.
+    """Load and validate a task file; a :class:`TaskFileError` (a :class:`SpecError`) lists every
+    problem, sorted by position.
 
     Everything knowable is reported in one pass: the schema errors of every field, and the
     task-level checks (metric and protocol names, protocol settings and options, kernels
@@ -181,9 +195,12 @@ def load_task_file(path: str | Path) -> Any:
     task that are valid. Where schema errors were found, the offending values are set aside
     (:func:`_set_aside`) and the checks run on the rest; a check that depends on a part set
     aside is skipped (:data:`_DEPENDS`), since its verdict would be about a value the file does
-    not hold. A YAML syntax error or a duplicate key stops at the YAML stage (the structure, or
-    which value was meant, is unknown); so does a missing or unusable required section (``name``,
-    ``outputs``, ``demonstrations``, ``policy``) for the task-level checks.
+    not hold. A component of an unknown type (or without one) is replaced by a placeholder of its
+    kind (:func:`_stand_in`) rather than removed, so that a required field holding it (e.g.
+    ``policy.kernel``) does not take its whole section with it: only the checks that depend on
+    that component are skipped. A YAML syntax error or a duplicate key stops at the YAML stage
+    (the structure, or which value was meant, is unknown); so does a missing or unusable required
+    section (``name``, ``outputs``, ``demonstrations``, ``policy``) for the task-level checks.
     """
     from lfdkit.spec.task import TaskSpec
 
@@ -207,7 +224,7 @@ def load_task_file(path: str | Path) -> Any:
         problems = [(loc, msg) for loc, msg in task.check() if not _depends_on(loc, aside)]
         found += [(*source.position(loc)[:2], _locate_problem(source, loc, msg)) for loc, msg in problems]
     if found:
-        raise SpecError([text for *_, text in sorted(found, key=lambda f: (f[0], f[1]))])
+        raise TaskFileError([text for *_, text in sorted(found, key=lambda f: (f[0], f[1]))], task, aside)
     # valid, but probably not what was meant: ``lfdkit validate`` / ``run`` print these lines
     task._warning_lines = [_locate_problem(source, loc, f"warning: {msg}") for loc, msg in task.warnings()]
     return task
@@ -245,6 +262,10 @@ def _set_aside(model: Any, data: dict[str, Any], exc: ValidationError) -> tuple[
         removed = False
         for err in _select_errors(data, exc.errors(include_url=False)):
             loc = tuple(err["loc"])
+            if err["type"].startswith("lfdkit_component_") and _stand_in(data, loc, err):
+                removed = True
+                aside.append(loc)
+                continue
             if err["type"] != "extra_forbidden":
                 loc = _mapping_key(data, loc, err["type"] == "missing")
                 if not loc:
@@ -260,6 +281,55 @@ def _set_aside(model: Any, data: dict[str, Any], exc: ValidationError) -> tuple[
         except ValidationError as again:
             exc = again
     return None, aside
+
+
+def _stand_in(data: Any, loc: tuple[Any, ...], err: dict[str, Any]) -> bool:
+    """Put a placeholder component in place of the unusable one at ``loc`` (an unknown ``type``,
+    no ``type``, not a mapping); whether one was put. The placeholder is the first installed type
+    of that kind that validates from ``{type: NAME}`` alone, so that the field holding it (e.g. the
+    required ``policy.kernel``, or one item of a list) stays valid and the rest of the task can be
+    checked; it is never judged itself (``loc`` is set aside, see :func:`_depends_on`)."""
+    kind = (err.get("ctx") or {}).get("kind", err["type"].removeprefix("lfdkit_component_"))
+    stand_in = _placeholder(kind)
+    if stand_in is None or not loc:
+        return False
+    node = data
+    for elem in loc[:-1]:
+        if isinstance(node, dict) and elem in node:
+            node = node[elem]
+        elif isinstance(node, list) and isinstance(elem, int) and 0 <= elem < len(node):
+            node = node[elem]
+        else:
+            return False
+    last = loc[-1]
+    if (isinstance(node, dict) and last in node) or (isinstance(node, list) and isinstance(last, int)
+                                                     and 0 <= last < len(node)):
+        if node[last] == stand_in:
+            return False
+        node[last] = dict(stand_in)
+        return True
+    return False
+
+
+@functools.lru_cache(maxsize=None)
+def _placeholder_type(kind: str) -> str | None:
+    try:
+        names = get_registry().names(kind)
+    except (KeyError, ValueError):
+        return None
+    for name in names:
+        try:
+            _adapter(kind).validate_python({"type": name})
+        except (ValidationError, ValueError, TypeError):
+            continue
+        return name
+    return None
+
+
+def _placeholder(kind: str) -> dict[str, Any] | None:
+    """``{type: NAME}`` of the first installed ``kind`` type that is valid with defaults alone."""
+    name = _placeholder_type(kind)
+    return None if name is None else {"type": name}
 
 
 def _mapping_key(data: Any, loc: tuple[Any, ...], missing: bool) -> tuple[Any, ...]:

@@ -66,7 +66,7 @@ def test_run_nan_in_demonstrations(task_file: Path, demo_dir: Path, tmp_path: Pa
 def test_run_missing_output_channel(task_file: Path, tmp_path: Path) -> None:
     task_file.write_text(task_file.read_text().replace("outputs: [x, y]", "outputs: [x, z]"))
     res = lfdkit_cli("run", str(task_file), "--out", str(tmp_path / "out"))
-    assert_user_error(res, "lacks the channels or attributes of the task's output 'z'")
+    assert_user_error(res, "lacks what the task needs: a channel for output 'z'")
     assert not (tmp_path / "out").exists()
 
 
@@ -227,3 +227,14 @@ def test_validate_data_finds_what_the_file_alone_cannot(task_file: Path, tmp_pat
     assert f"{task_file}: ok" in res.stdout and f"{bad}: ok" not in res.stdout
     assert (f"{bad}:6:14: outputs[1]: demonstrations 'd0', 'd1', 'd2', 'd3' (4 of 4) have no channel 'z' "
             "(channels found: x, y)") in res.stdout
+
+
+def test_validate_caps_the_problems_of_one_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from lfdkit.cli import MAX_PROBLEM_LINES, main
+
+    f = tmp_path / "many.yaml"
+    f.write_text("name: t\n" + "".join(f"unknown_{i}: 1\n" for i in range(500)))
+    assert main(["validate", str(f)]) == 1
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == MAX_PROBLEM_LINES + 1
+    assert lines[-1].startswith(f"{f}: ") and "more problem(s) not shown" in lines[-1]

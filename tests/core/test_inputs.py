@@ -275,7 +275,7 @@ def test_missing_columns_names_every_se3_channel_in_one_message() -> None:
     assert len(problems) == 3
     assert "pose_rx, pose_ry, pose_rz, pose_x, pose_y, pose_z" in problems[0]
     assert "missing pose_ry, pose_rz, pose_y, pose_z" in problems[0]
-    assert problems[1:] == ["input 'h'", "output 'y'"]
+    assert problems[1:] == ["a channel or attribute for input 'h'", "a channel for output 'y'"]
     full = Demonstration("f", t, {c: t for c in ["pose_rx", "pose_ry", "pose_rz", "pose_x", "pose_y", "pose_z", "x"]},
                          attrs={"h": 1.0})
     assert schema.missing_columns(full, ["x"]) == []

@@ -232,6 +232,25 @@ def test_data_error_in_a_rerun_removes_the_old_report(run_folder: Path, task_fil
     assert_clean(run_folder)
 
 
+def test_a_rerun_whose_task_file_is_invalid_removes_the_old_report(run_folder: Path, task_file: Path,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """The folder is claimed before the task file is validated (lfdkit.cli._claim_previous_run):
+    an invalid rerun leaves no report.json that looks current, and the marker says why."""
+    from lfdkit.cli import main
+
+    task_file.write_text(task_file.read_text().replace("noise: 0.01", "noise: -1"))
+    assert main(["run", str(task_file), "--out", str(run_folder)]) == 2
+    assert "policy.noise" in capsys.readouterr().err
+    assert not (run_folder / "report.json").exists()
+    m = marker(run_folder)
+    assert m["state"] == "failed" and "policy.noise" in m["error"]
+    assert_clean(run_folder)
+    # a valid rerun afterwards takes the folder over as usual
+    task_file.write_text(task_file.read_text().replace("noise: -1", "noise: 0.01"))
+    assert main(["run", str(task_file), "--out", str(run_folder), "--quiet"]) == 0
+    assert (run_folder / "report.json").is_file() and marker(run_folder)["state"] == "succeeded"
+
+
 @pytest.mark.parametrize("stage", ["_learn", "_evaluate", "_report"])
 def test_interrupted_rerun_leaves_no_report_and_no_half_written_output(run_folder: Path, task_file: Path,
                                                                        monkeypatch, stage: str) -> None:

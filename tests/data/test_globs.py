@@ -71,6 +71,19 @@ def test_wide_relative_pattern_is_bounded_too(tree: Path) -> None:
 
 
 @pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs here")
-def test_only_regular_files_are_matched(tree: Path) -> None:
-    os.mkfifo(tree / "pipe.csv")
-    assert tree / "pipe.csv" not in glob_files("*.csv", tree)
+def test_a_fifo_or_broken_link_matched_by_a_pattern_is_an_error(tmp_path) -> None:
+    import os
+
+    from lfdkit.data.globs import glob_files
+    from lfdkit.errors import DataError
+
+    (tmp_path / "a.csv").write_text("t\n0\n")
+    (tmp_path / "sub.csv").mkdir()  # a folder is simply not a file: left out
+    assert [p.name for p in glob_files("*.csv", tmp_path)] == ["a.csv"]
+    os.mkfifo(tmp_path / "b.csv")
+    with pytest.raises(DataError, match="b.csv is not a regular file"):
+        glob_files("*.csv", tmp_path)
+    os.unlink(tmp_path / "b.csv")
+    os.symlink(tmp_path / "gone", tmp_path / "c.csv")
+    with pytest.raises(DataError, match="c.csv is a broken link"):
+        glob_files("*.csv", tmp_path)

@@ -243,3 +243,110 @@ def test_the_report_records_units_for_lfdkit_plot(tmp_path: Path, monkeypatch) -
     monkeypatch.setattr(Figure, "savefig", keep)
     plot_saved_policy(tmp_path / "out" / "policy", {}, tmp_path / "p.png")
     assert [ax.get_ylabel() for ax in saved[0].axes] == ["x (mm)", "y (mm)"]
+
+
+def test_the_policy_is_drawn_at_a_via_points_task_variable_setting(tmp_path: Path, captured) -> None:
+    """A via-point at a height no demonstration has was drawn as a cross with no curve through it."""
+    _write_demos(tmp_path / "demos", 4, attrs=lambda k: {"height": 1.0 + 0.1 * k})
+    task = _task(tmp_path, """\
+inputs: [{name: phase}, {name: height}]
+outputs: [x, y]
+policy: {type: gp, kernel: {type: se, lengthscale: [0.2, 0.3], variance: 1.0}, noise: 0.001, optimize: false}
+adapt:
+  - type: via_points
+    points:
+      - {input: [0.5, 1.05], output: [2.0, null]}
+evaluate: {protocol: none}
+""")
+    lfdkit.run(task, out=tmp_path / "out", progress=False)
+    x_ax = _drawn_axes(captured["policy.png"])[0]
+    after = [line for line in x_ax.lines if line.get_label() == "adapted mean (height=1.05, via-point)"]
+    assert len(after) == 1
+    color = after[0].get_color()
+    before = [line for line in x_ax.lines if line.get_linestyle() == "--" and same_color(line.get_color(), color)]
+    assert len(before) == 1  # the policy before adaptation at the same setting, dashed
+    s = np.asarray(after[0].get_xdata())
+    at = int(np.argmin(abs(s - 0.5)))
+    assert abs(after[0].get_ydata()[at] - 2.0) < 0.05  # passes near the via-point after adaptation
+    assert abs(before[0].get_ydata()[at] - 2.0) > 0.5
+    mark = next(line for line in x_ax.lines if line.get_marker() == "X")
+    assert same_color(mark.get_color(), color)  # the via-point in its setting's colour
+    assert "of" not in x_ax.get_title()  # 5 of 5 settings drawn: no note
+    path = _drawn_axes(captured["path_xy.png"])[0]
+    assert any(line.get_label() == "adapted mean (height=1.05, via-point)" for line in path.lines)
+    _check_labels(captured)
+
+
+def test_a_via_point_setting_counts_in_the_note_and_is_always_drawn(tmp_path: Path, captured) -> None:
+    _write_demos(tmp_path / "demos", 8, attrs=lambda k: {"height": 1.0 + 0.1 * k})
+    task = _task(tmp_path, """\
+inputs: [{name: phase}, {name: height}]
+outputs: [x, y]
+policy: {type: gp, kernel: {type: se, lengthscale: [0.2, 0.3], variance: 1.0}, noise: 0.001, optimize: false}
+adapt:
+  - type: via_points
+    points:
+      - {input: [0.5, 1.7], output: [2.0, null]}
+      - {input: [0.3, 1.05], output: [1.0, null]}
+evaluate: {protocol: none}
+""")
+    lfdkit.run(task, out=tmp_path / "out", progress=False)
+    ax = _drawn_axes(captured["policy.png"])[0]
+    assert "6 of 9 task-variable settings" in " ".join(ax.get_title().split())
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "adapted mean (height=1.7)" in legend  # the 8th demonstrations' setting, holding a via-point
+    assert "adapted mean (height=1.05, via-point)" in legend
+    assert sum("height=" in t for t in legend) == 6
+
+
+def _title_overflow(fig: Any) -> list[str]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()  # the figure was saved and closed
+    texts = [ax.title for ax in fig.axes] + [t for t in fig.texts] + \
+        ([fig._suptitle] if getattr(fig, "_suptitle", None) is not None else [])
+    bad = []
+    for text in texts:
+        if text.get_text():
+            box = text.get_window_extent(renderer)
+            if box.x0 < fig.bbox.x0 - 0.5 or box.x1 > fig.bbox.x1 + 0.5:
+                bad.append(text.get_text())
+    return bad
+
+
+def test_heldout_titles_fit_inside_the_figure(tmp_path: Path, captured) -> None:
+    """The scores of the right-most panels ran off the figure (``cov95=`` cut off)."""
+    _write_demos(tmp_path / "demos", 4)
+    task = _task(tmp_path, "outputs: [x, y]\n" + POLICY + """\
+evaluate: {protocol: leave_one_out, metrics: [r2, rmse, mse, nlpd, coverage95]}
+""")
+    lfdkit.run(task, out=tmp_path / "out", progress=False)
+    fig = captured["heldout.png"]
+    assert _title_overflow(fig) == []
+    for ax in _drawn_axes(fig):
+        assert "cov95=" in ax.get_title() and "R²=" in ax.get_title()
+    for name in ("policy.png", "path_xy.png", "demonstrations.png"):
+        assert _title_overflow(captured[name]) == [], name
+
+
+def test_more_via_point_settings_than_are_drawn_are_counted(tmp_path: Path, captured) -> None:
+    _write_demos(tmp_path / "demos", 3, attrs=lambda k: {"height": 1.0 + 0.1 * k})
+    points = "\n".join(f"      - {{input: [0.5, {1.05 + 0.1 * i:.2f}], output: [2.0, null]}}" for i in range(7))
+    task = _task(tmp_path, """\
+inputs: [{name: phase}, {name: height}]
+outputs: [x, y]
+policy: {type: gp, kernel: {type: se, lengthscale: [0.2, 0.3], variance: 1.0}, noise: 0.001, optimize: false}
+adapt:
+  - type: via_points
+    points:
+""" + points + "\nevaluate: {protocol: none}\n")
+    lfdkit.run(task, out=tmp_path / "out", progress=False)
+    ax = _drawn_axes(captured["policy.png"])[0]
+    title = " ".join(ax.get_title().split())
+    assert "6 of 10 task-variable settings" in title and "6 of the 7 via-point settings" in title
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert [t for t in legend if "height=" in t] == [f"adapted mean (height={1.05 + 0.1 * i:.4g}, via-point)"
+                                                     for i in range(6)]
+    crosses = [line for line in ax.lines if line.get_marker() == "X"]
+    assert sum(same_color(line.get_color(), "k") for line in crosses) == 1  # the one not drawn
+    assert _title_overflow(captured["policy.png"]) == []

@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -166,3 +167,101 @@ def test_categorical_channel_and_derivative_channel(tmp_path: Path, attr_demos: 
     assert "inputs[3].levels: channel 'y' of demonstrations 'd0'" in problems[0]
     assert "category codes 0..1" in problems[0]
     assert "derivatives.channels.x: demonstrations 'd0', 'd1', 'd2', 'd3' (4 of 4) have no channel 'dx'" in problems[1]
+
+
+def test_test_fraction_that_tests_no_demonstration(tmp_path: Path, attr_demos: Path) -> None:
+    """round(0.1 * 4) = 0: validated ok and the run then failed "leaves no test demonstration";
+    now found at evaluate.test_fraction, with the run's own rule (evaluation.split_size_problem)."""
+    evaluate = "  protocol: train_test\n  test_fraction: 0.1"
+    path, (msg,) = check(tmp_path, evaluate=evaluate)
+    assert msg == (f"{path}:15:18: evaluate.test_fraction: 0.1 of the 4 demonstrations leaves no test "
+                   "demonstration"), msg
+    # 0.3 tests round(1.2) = 1 of 4: fine
+    assert check(tmp_path, evaluate="  protocol: train_test\n  test_fraction: 0.3")[1] == []
+
+
+def test_test_fraction_is_judged_on_the_demonstrations_learnt_from(tmp_path: Path, attr_demos: Path) -> None:
+    """Held-out demonstrations are not split; stratified by side, 0.9 of each group of 2 tests both
+    (round(1.8) = 2), leaving none to train on."""
+    evaluate = "  protocol: train_test\n  test_fraction: 0.9\n  stratify: [side]"
+    _, (msg,) = check(tmp_path, evaluate=evaluate)
+    assert "evaluate.test_fraction: 0.9 of the 4 demonstrations leaves no training demonstration " \
+           "(evaluate.stratify ['side']: 2 groups of sizes [2, 2]" in msg, msg
+    # with 2 of the 4 held out, 0.2 tests round(0.4) = 0 of the 2 learnt from (of all 4 it would test 1)
+    evaluate = "  protocol: train_test\n  test_fraction: 0.2\n  holdout: {side: [left]}"
+    _, (msg,) = check(tmp_path, evaluate=evaluate)
+    assert "evaluate.test_fraction: 0.2 of the 2 demonstrations leaves no test demonstration" in msg, msg
+
+
+def test_online_adaptation_step_against_the_held_out_samples(tmp_path: Path, attr_demos: Path) -> None:
+    """step 1e12 validated ok and the run then failed "not fewer than the 20 samples"; now found at
+    evaluate.options.step. The demonstrations have 20 samples: step 19 runs, 20 does not."""
+    base = "  protocol: online_adaptation\n  holdout: {side: [right]}\n  options: {step: STEP}"
+    path, (msg,) = check(tmp_path, evaluate=base.replace("STEP", "1000000000000"))
+    assert msg.startswith(f"{path}:16:19: evaluate.options.step: 1000000000000 is not fewer than the samples of "
+                          "the held-out demonstrations 'd1', 'd3' (2 of 2) (fewest: 20)"), msg
+    assert check(tmp_path, evaluate=base.replace("STEP", "20"))[1] != []
+    assert check(tmp_path, evaluate=base.replace("STEP", "19"))[1] == []
+
+
+def test_max_obs_has_an_upper_bound(tmp_path: Path, attr_demos: Path) -> None:
+    from lfdkit.errors import SpecError
+
+    path = tmp_path / "task.yaml"
+    path.write_text(TASK.replace("LEVELS", "[left, right]").replace("OUTPUTS", "[x, y]").replace(
+        "EVALUATE", "  protocol: online_adaptation\n  holdout: {side: [right]}\n  options: {max_obs: 10000000}"))
+    with pytest.raises(SpecError) as err:
+        load_task_file(path)
+    (msg,) = err.value.problems
+    assert "evaluate.options.max_obs: Input should be less than or equal to 1000000, got 10000000" in msg, msg
+
+
+def _with_errors(tmp_path: Path, text: str) -> tuple[Path, Any]:
+    from lfdkit.spec.validate import TaskFileError
+
+    path = tmp_path / "task.yaml"
+    path.write_text(text)
+    with pytest.raises(TaskFileError) as err:
+        load_task_file(path)
+    return path, err.value
+
+
+def test_data_checks_run_beside_spec_errors_that_they_do_not_depend_on(tmp_path: Path, attr_demos: Path) -> None:
+    """An unknown metric and an invalid evaluate.holdout leave the levels typo checkable against
+    the data (it used to wait for a file without errors); the evaluate checks wait, since the
+    holdout set aside decides which demonstrations the split counts (round(0.1 * 4) = 0 would be
+    reported otherwise)."""
+    text = TASK.replace("LEVELS", "[left, rigth]").replace("OUTPUTS", "[x, y]").replace(
+        "EVALUATE", "  protocol: train_test\n  metrics: [rsme]\n  test_fraction: 0.1\n  holdout: 3")
+    path, exc = _with_errors(tmp_path, text)
+    assert [p.split(": ", 2)[1] for p in exc.problems] == ["evaluate.metrics[0]", "evaluate.holdout"], exc.problems
+    (msg,) = data_problems(exc.task, load_yaml(path), exc.aside)
+    assert msg.startswith(f"{path}:7:") and "inputs[1].levels: attr 'side' is 'right'" in msg, msg
+    # without the holdout error, the split is checked too
+    path, exc = _with_errors(tmp_path, text.replace("  holdout: 3\n", ""))
+    problems = data_problems(exc.task, load_yaml(path), exc.aside)
+    assert [p.split(": ", 2)[1] for p in problems] == ["inputs[1].levels", "evaluate.test_fraction"], problems
+
+
+def test_no_data_check_while_the_demonstrations_or_seed_are_set_aside(tmp_path: Path, attr_demos: Path) -> None:
+    """Loading needs the demonstrations section and the seed: with either set aside nothing is
+    checked against the data; a value set aside elsewhere holds back only what depends on it."""
+    path, _ = check(tmp_path, levels="[left, rigth]")
+    task, source = load_task_file(path), load_yaml(path)
+    assert len(data_problems(task, source)) == 1
+    assert data_problems(task, source, [("demonstrations", "paths")]) == []
+    assert data_problems(task, source, [("seed",)]) == []
+    assert data_problems(task, source, [("inputs", 2, "type")]) == []  # the levels check waits for inputs
+    assert len(data_problems(task, source, [("evaluate", "holdout")])) == 1
+
+
+def test_validate_data_prints_spec_and_data_problems_sorted(tmp_path: Path, attr_demos: Path) -> None:
+    text = TASK.replace("LEVELS", "[left, rigth]").replace("OUTPUTS", "[x, y]").replace(
+        "EVALUATE", "  protocol: leave_one_out\n  metrics: [rsme]")
+    path = tmp_path / "task.yaml"
+    path.write_text(text)
+    res = subprocess.run([sys.executable, "-m", "lfdkit", "validate", "--data", str(path)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 1, res.stderr
+    lines = res.stdout.strip().splitlines()
+    assert [line.split(": ", 2)[1] for line in lines] == ["inputs[1].levels", "evaluate.metrics[0]"], lines

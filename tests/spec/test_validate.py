@@ -492,3 +492,34 @@ def test_a_file_with_no_task_field_is_not_a_task_file(tmp_path) -> None:
         load_task_file(f)
     assert err.value.problems == [f"{f}:1:1: (top level): not an lfdkit task file: none of its 2 top-level key(s) "
                                   "is a task-file field (name, demonstrations, inputs, outputs, policy, ...)"]
+
+
+def test_an_unknown_kernel_type_does_not_hide_the_other_sections(tmp_path: Path) -> None:
+    """An unknown kernel type used to set aside the required policy.kernel, and with it the whole
+    policy: only that line was reported. Now a placeholder stands in for it, so the via-point
+    width (judged against the inputs) and the metric name are reported in the same pass, sorted
+    by position; nothing is said about the kernel's own content or the policy."""
+    text = (MANY_PROBLEMS.replace("type: product", "type: sse").replace("colour: blue\n", "")
+            .replace("  options: {bogus: 1}\n", ""))
+    problems = problems_of(tmp_path, text)
+    expected = [
+        ":11:5: policy.kernel: unknown kernel type 'sse'; installed kernel types:",
+        ":19:17: adapt[0].points[0].input: via-point 0: its input has 2 value(s), but the policy has 3 input",
+        ":22:19: evaluate.metrics[1]: unknown metric 'rsme'",
+    ]
+    assert len(problems) == len(expected), problems
+    for line, fragment in zip(problems, expected):
+        assert fragment in line, (fragment, line)
+
+
+def test_an_unknown_kernel_type_in_a_list_is_replaced_in_place(tmp_path: Path) -> None:
+    """A product's unknown factor is replaced, not its whole list removed: the other factors'
+    schema errors and kernel/input checks are still reported (kernels[2]'s levels against the
+    input 'side'), and nothing is said about the product as a whole, which holds the placeholder."""
+    text = (MANY_PROBLEMS.replace("{type: se, lengthscale: [0.3, 0.3, 0.3]", "{type: sse, lengthscale: [0.3, 0.3, 0.3]")
+            .replace("colour: blue\n", "").replace("  options: {bogus: 1}\n", ""))
+    problems = problems_of(tmp_path, text)
+    assert [p.split(": ", 2)[1] for p in problems] == [
+        "policy.kernel.kernels[0].lengthscale", "policy.kernel.kernels[1]", "policy.kernel.kernels[2].levels",
+        "adapt[0].points[0].input", "evaluate.metrics[1]"], problems
+    assert "unknown kernel type 'sse'" in problems[1], problems
