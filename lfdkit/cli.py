@@ -160,9 +160,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             if args.data and getattr(exc, "task", None) is not None:
                 # the data checks that do not depend on the invalid values, in the same pass
                 from lfdkit.spec.datacheck import data_problems
-                from lfdkit.spec.yamlsource import load_yaml
 
-                lines = sorted(lines + data_problems(exc.task, load_yaml(path), exc.aside), key=_position)
+                lines = sorted(lines + data_problems(exc.task, exc.source, exc.aside), key=_position)
             for line in lines[:MAX_PROBLEM_LINES]:
                 print(line)
             if len(lines) > MAX_PROBLEM_LINES:
@@ -173,9 +172,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
                 print(line)
             if args.data:
                 from lfdkit.spec.datacheck import data_problems
-                from lfdkit.spec.yamlsource import load_yaml
 
-                problems = data_problems(task, load_yaml(path))
+                problems = data_problems(task, task._source)
                 if problems:
                     bad += 1
                     print("\n".join(problems))

@@ -75,8 +75,9 @@ def _prepare(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray | None = None
 def _pow2_above(a: np.ndarray, axis: int | None) -> np.ndarray:
     """A power of two >= max |a| (along ``axis``; 1 where that is 0): dividing by it is exact, so
     squares of the quotient neither underflow nor overflow whatever the units of ``a``."""
-    top = np.max(np.abs(a), axis=axis)
-    return np.ldexp(1.0, np.frexp(np.where(top > 0, top, 1.0))[1])
+    from lfdkit.gp.scaling import pow2_at_least
+
+    return pow2_at_least(np.max(np.abs(a), axis=axis))
 
 
 def rmse_per_output(y_true: np.ndarray, mean: np.ndarray, var: np.ndarray | None = None) -> np.ndarray:
@@ -268,7 +269,7 @@ def metric_unit(name: str, unit: str | None) -> str | None:
     if pattern is None:
         return None
     if "{u}" in pattern and not unit:
-        return "1" if name in ("r2", "coverage95") else None
+        return None
     return pattern.format(u=unit)
 
 

@@ -76,9 +76,9 @@ class RunContext:
         run before a component writes it into ``out_dir`` itself: refused (:class:`LfdkitError`)
         if that name exists and lfdkit did not write it; recorded in the folder's marker when the
         run ends. Prefer :meth:`output_file` / :meth:`output_dir`, which write atomically."""
-        if name not in self.artifacts:
-            if self.folder is not None:
-                self.folder.register(name)
+        if self.folder is not None:  # its list is ctx.artifacts (_prepare_out): register appends
+            self.folder.register(name)
+        elif name not in self.artifacts:
             self.artifacts.append(name)
         return name
 
@@ -88,10 +88,8 @@ class RunContext:
         temporary file, moved to ``name`` (and recorded) only when the block ends without error."""
         if self.folder is None:
             raise LfdkitError(f"{name}: the output folder is not prepared yet")
-        with self.folder.output_file(name) as path:
+        with self.folder.output_file(name) as path:  # recorded in folder.artifacts (= self.artifacts)
             yield path
-        if name not in self.artifacts:
-            self.artifacts.append(name)
 
     @contextmanager
     def output_dir(self, name: str) -> Iterator[Path]:
@@ -99,11 +97,8 @@ class RunContext:
         (and recorded) only when the block ends without error."""
         if self.folder is None:
             raise LfdkitError(f"{name}: the output folder is not prepared yet")
-        with self.folder.output_dir(name) as path:
+        with self.folder.output_dir(name) as path:  # recorded in folder.artifacts (= self.artifacts)
             yield path
-        label = name.rstrip("/") + "/"
-        if label not in self.artifacts:
-            self.artifacts.append(label)
 
     @property
     def input_names(self) -> list[str]:
@@ -341,7 +336,6 @@ def _align(ctx: RunContext) -> None:
     if ctx.task.align is None:
         return
     with ctx.progress.stage("align", f"'{ctx.task.align.type}'"):
-        ctx.cache["unaligned"] = ctx.dataset
         ctx.dataset, ctx.alignment = ctx.align(ctx.dataset)
         info = ctx.alignment.info() if hasattr(ctx.alignment, "info") else {}
         ctx.details["alignment"] = {"type": ctx.task.align.type, "fitted_on": "the demonstrations learnt from",
@@ -427,8 +421,7 @@ def _report(ctx: RunContext) -> dict[str, Any]:
             from lfdkit.report.plots import write_plots
 
             with component_errors("report (plots)"):
-                for name in write_plots(ctx):
-                    ctx.add_artifact(name)
+                write_plots(ctx)  # each plot is recorded as it is written (ctx.output_file)
         report = {
             "task": ctx.task.name,
             "lfdkit_version": __version__,

@@ -299,24 +299,15 @@ class RunFolder:
             return  # created by prepare(), after the demonstrations are checked
         with _critical():  # an interrupt waits until the folder is consistent (this is quick)
             self._open_root()
-            try:
-                marker = self._classify()
-                if marker is None:
+            with self._released_on_error():
+                if self._classify() is None:
                     self._close_root()  # a new or foreign folder: nothing to lock or remove yet
                     return
-                self._take_lock()
-                marker = self._classify()  # again, now that no other run can change it
-                self._adopt(marker)
+                self._lock_and_adopt()
                 self.state, self.error = "running", None
                 self._save_marker()  # says "running" before report.json goes
                 self._remove_report()
                 self._save_marker()
-            except OSError as exc:
-                self._release()
-                raise self._os_error("cannot open the output folder", exc) from None
-            except BaseException:
-                self._release()
-                raise
 
     def prepare(self) -> None:
         """Create (or reuse) the folder, lock it, remove the previous run's recorded outputs and
@@ -328,17 +319,9 @@ class RunFolder:
                 except OSError as exc:
                     raise self._os_error("cannot create the output folder", exc) from None
                 self._open_root()
-                try:
-                    marker = self._classify()
-                    self._take_lock()
-                    marker = self._classify()
-                    self._adopt(marker)
-                except OSError as exc:
-                    self._release()
-                    raise self._os_error("cannot open the output folder", exc) from None
-                except BaseException:
-                    self._release()
-                    raise
+                with self._released_on_error():
+                    self._classify()  # its checks (a foreign folder is refused) before the lock
+                    self._lock_and_adopt()
             try:
                 self._remove_previous()
                 assert self._root is not None
@@ -348,6 +331,24 @@ class RunFolder:
             except OSError as exc:
                 raise self._os_error("cannot prepare the output folder", exc) from None
             self._prepared = True
+
+    @contextmanager
+    def _released_on_error(self) -> Iterator[None]:
+        """Release the folder (lock, descriptor) if the block fails; an OSError becomes one line."""
+        try:
+            yield
+        except OSError as exc:
+            self._release()
+            raise self._os_error("cannot open the output folder", exc) from None
+        except BaseException:
+            self._release()
+            raise
+
+    def _lock_and_adopt(self) -> None:
+        """Take the lock, classify the folder again (no other run can change it now) and adopt
+        its marker's records."""
+        self._take_lock()
+        self._adopt(self._classify())
 
     def close(self, state: str, error: str | None = None) -> None:
         """Record what is there, remove temporary names, write the marker with ``state``

@@ -60,10 +60,8 @@ class _Walk:
                             "wide or recursive pattern")
                     out.append(entry)
                 return out
-        except (PermissionError, FileNotFoundError, NotADirectoryError):
-            return []  # like glob: unreadable folders match nothing
         except OSError:
-            return []
+            return []  # like glob: unreadable or vanished folders match nothing
 
     def below(self, folder: Path, files: bool = False) -> list[Path]:
         """``folder`` and every folder under it (``**``), hidden ones excluded; with ``files``

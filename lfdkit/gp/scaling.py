@@ -49,6 +49,13 @@ STD_MAX = 2.0**500
 REL_SPREAD = 64 * float(np.finfo(np.float64).eps)
 
 
+def pow2_at_least(top: np.ndarray) -> np.ndarray:
+    """The power of two >= ``top`` elementwise (1 where ``top`` is not > 0, e.g. 0 or NaN):
+    dividing by it is exact, so squares of the quotient neither underflow nor overflow."""
+    top = np.asarray(top, dtype=np.float64)
+    return np.ldexp(1.0, np.frexp(np.where(top > 0, top, 1.0))[1])
+
+
 def standardise_outputs(Y: np.ndarray, normalize: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Per-output mean and scale of ``Y`` for standardisation (module docstring).
 
@@ -71,8 +78,7 @@ def standardise_outputs(Y: np.ndarray, normalize: bool = True) -> tuple[np.ndarr
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns give NaN, handled below
         magnitude = np.nanmax(np.abs(Y), axis=0) if Y.shape[0] else np.full(m, np.nan)
-        # a power of two >= the magnitude per output: dividing by it is exact
-        p = np.ldexp(1.0, np.frexp(np.where(magnitude > 0, magnitude, 1.0))[1])
+        p = pow2_at_least(magnitude)  # dividing by a power of two is exact
         Z = Y / p
         mean, spread = np.nanmean(Z, axis=0), np.nanstd(Z, axis=0)
     mu_out, std_out = np.zeros(m), np.ones(m)

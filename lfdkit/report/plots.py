@@ -441,7 +441,7 @@ def figure_heldout(ctx: RunContext) -> Figure | None:
 
 def figure_alignment(ctx: RunContext) -> Figure | None:
     """Every output before (over each demonstration's own phase) and after temporal alignment."""
-    raw = ctx.cache.get("unaligned")
+    raw = ctx.raw if ctx.task.align is not None else None  # the demonstrations before alignment
     if raw is None:
         return None
     outputs = ctx.task.outputs

@@ -22,6 +22,7 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 from pydantic import BaseModel
 
+from lfdkit.inputs import InputSchema
 from lfdkit.spec.base import ComponentSpec
 
 Problems = list[tuple[tuple[Any, ...], str]]
@@ -55,7 +56,6 @@ def dry_design(variables: Sequence[Any]) -> np.ndarray:
 
 def _column_variables(variables: Sequence[Any]) -> list[Any]:
     """The task variable behind each design column (an ``se3`` variable fills 6)."""
-    from lfdkit.inputs import InputSchema
 
     return InputSchema.from_specs(variables).column_variables()
 
@@ -200,12 +200,11 @@ def _child_problems(spec: ComponentSpec, X: np.ndarray, variables: Sequence[Any]
 
 
 def _correlation_problems(model: BaseModel, width: int, names: str, loc: tuple[Any, ...]) -> Problems:
-    """An SE correlation (``{type: se, lengthscale}``) needs one lengthscale or one per column."""
-    from lfdkit.builtins.uncertainties import SECorrelationSpec
-
-    if isinstance(model, SECorrelationSpec) and isinstance(model.lengthscale, list) \
-            and len(model.lengthscale) not in (1, width):
-        return [(loc + ("lengthscale",), f"{len(model.lengthscale)} lengthscales for {width} design column(s) "
+    """A correlation with a list ``lengthscale`` (``{type: se, lengthscale: [...]}``) needs one
+    lengthscale or one per column."""
+    lengthscale = getattr(model, "lengthscale", None)
+    if isinstance(lengthscale, list) and len(lengthscale) not in (1, width):
+        return [(loc + ("lengthscale",), f"{len(lengthscale)} lengthscales for {width} design column(s) "
                                          f"[{names}]; give one, or one per column")]
     return []
 
@@ -232,10 +231,7 @@ def kernel_problems(policy: ComponentSpec, variables: Sequence[Any], at: tuple[A
         problems.append((at + ("derivative_dim",), f"column {dim} is not an input column: the task's inputs "
                                                    f"[{names}] have {width} column(s) (0..{width - 1})"))
     if outputs is not None:
-        from lfdkit.inputs import SE3_SUFFIXES
-
-        columns = [c for v in variables for c in ([v.name + s for s in SE3_SUFFIXES] if v.type == "se3"
-                                                  else [v.name])]
+        columns = InputSchema.from_specs(variables).column_names()
         problems += _size_problems(policy, columns, list(outputs), at)
         for i, spec in enumerate(adapt):
             for loc, model in _models(spec):
@@ -259,7 +255,6 @@ def derivative_problems(policy: ComponentSpec, variables: Sequence[Any], wrt: st
     it can differentiate through a ``check_derivative_dim(column)`` method (``gp_derivative``);
     others are checked at run time.
     """
-    from lfdkit.inputs import InputSchema
 
     schema = InputSchema.from_specs(variables)
     slices = schema.slices()

@@ -300,6 +300,7 @@ class TaskSpec(_Strict):
     #: the formatted lines of :meth:`warnings` (``FILE:LINE:COL: field: warning: ...``), set by
     #: ``load_task_file``
     _warning_lines: list[str] = PrivateAttr(default_factory=list)
+    _source: Any = PrivateAttr(None)  #: the parsed task file (lfdkit.spec.yamlsource.YamlSource), for positions
 
     @field_validator("name")
     @classmethod
@@ -320,7 +321,7 @@ class TaskSpec(_Strict):
         """
         if not isinstance(data, dict) or not isinstance(data.get("inputs", []), list):
             return data
-        from lfdkit.builtins.structured_kernels import resolve_input_names
+        from lfdkit.spec.input_names import resolve_input_names
 
         inputs = data.get("inputs") or [{"name": "phase"}]
         if not all(isinstance(v, dict) and isinstance(v.get("name"), str) for v in inputs):

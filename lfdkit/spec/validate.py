@@ -50,7 +50,7 @@ def _message(err: dict[str, Any]) -> str:
             return f"missing 'type' of this {kind}; installed {kind} types: {', '.join(names)}"
         return unknown_type_message(kind, value["type"], names)
     if etype == "int_parsing" and isinstance(value, str) and "active_dims" in [str(x) for x in err["loc"]]:
-        from lfdkit.builtins.structured_kernels import OutOfScopeName
+        from lfdkit.spec.input_names import OutOfScopeName
 
         if isinstance(value, OutOfScopeName):
             return f"{str(value)!r} {value.problem}: a nested kernel's active_dims index its parent's columns"
@@ -179,10 +179,12 @@ class TaskFileError(SpecError):
     validate --data`` runs the data checks that do not depend on them
     (:func:`lfdkit.spec.datacheck.data_problems`)."""
 
-    def __init__(self, problems: list[str], task: Any = None, aside: list[tuple[Any, ...]] | None = None):
+    def __init__(self, problems: list[str], task: Any = None, aside: list[tuple[Any, ...]] | None = None,
+                 source: YamlSource | None = None):
         super().__init__(problems)
         self.task = task
         self.aside = list(aside or [])
+        self.source = source  #: the parsed file (positions), so that nothing reads it again
 
 
 def load_task_file(path: str | Path) -> Any:
@@ -221,10 +223,11 @@ def load_task_file(path: str | Path) -> Any:
         task, aside = _set_aside(TaskSpec, source.data, exc)
     if task is not None:
         task._source_path = Path(path).resolve()
+        task._source = source
         problems = [(loc, msg) for loc, msg in task.check() if not _depends_on(loc, aside)]
         found += [(*source.position(loc)[:2], _locate_problem(source, loc, msg)) for loc, msg in problems]
     if found:
-        raise TaskFileError([text for *_, text in sorted(found, key=lambda f: (f[0], f[1]))], task, aside)
+        raise TaskFileError([text for *_, text in sorted(found, key=lambda f: (f[0], f[1]))], task, aside, source)
     # valid, but probably not what was meant: ``lfdkit validate`` / ``run`` print these lines
     task._warning_lines = [_locate_problem(source, loc, f"warning: {msg}") for loc, msg in task.warnings()]
     return task

@@ -26,6 +26,7 @@ from yaml.constructor import ConstructorError, SafeConstructor
 from yaml.resolver import Resolver
 
 from lfdkit.errors import DataError, SpecError
+from lfdkit.safeio import MAX_INT_DIGITS
 from lfdkit.safeio import position as _text_position
 from lfdkit.safeio import read_bytes
 
@@ -35,9 +36,7 @@ MAX_BYTES = 2 * 1024 * 1024
 MAX_DEPTH = 100
 #: Most values (keys, values, list items; an alias counts as everything it stands for).
 MAX_NODES = 200_000
-#: Longest integer literal (float64 holds no more than about 309 digits; Python refuses to
-#: convert more than 4300).
-MAX_INT_DIGITS = 400
+#: Longest integer literal: :data:`lfdkit.safeio.MAX_INT_DIGITS`, one limit for YAML and JSON.
 
 try:  # libyaml scans and parses in C; the composer below stays in Python to bound it
     from yaml._yaml import CParser

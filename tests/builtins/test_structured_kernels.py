@@ -3,7 +3,7 @@
 import pytest
 
 import lfdkit
-from lfdkit.builtins.structured_kernels import resolve_input_names
+from lfdkit.spec.input_names import resolve_input_names
 from lfdkit.registry import get_registry
 
 NAMES = ["anova", "compound_symmetry", "cosine", "group_compound_symmetry", "integer", "se3", "se3_dot"]

@@ -216,6 +216,7 @@ class SE3Stationary(Kernel):
         self.rho = _rho(rho)
         self.allow_indefinite = bool(allow_indefinite)
         reason = indefinite_reason(metric, form, nu)
+        self._metric_pd = reason is None  # metric, form and nu are fixed: decided once
         if reason and self.rho[0] > 0 and not self.allow_indefinite:
             raise ValueError(reason)
         bounds = dict(hp.pop("bounds", None) or {})
@@ -258,7 +259,7 @@ class SE3Stationary(Kernel):
     def is_positive_definite(self) -> bool:
         """Whether the kernel is positive definite (for every lengthscale): a positive definite
         metric and profile, or ``rho1 = 0`` (no rotation part)."""
-        return self.rho[0] == 0 or indefinite_reason(self.metric, self.form, self.nu) is None
+        return self.rho[0] == 0 or self._metric_pd
 
     @property
     def within_pd_limit(self) -> bool:
