@@ -84,7 +84,65 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("plugins", help="list every registered component: kind, type, package, version")
     sub.add_parser("schema", help="print the JSON Schema of task files")
+    _add_plugin_commands(sub)
+    for parser in _all_parsers(p):  # --debug is accepted before or after the sub-command
+        if parser is not p:
+            parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                                help="show tracebacks of errors")
     return p
+
+
+def _all_parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """``parser`` and every (nested) sub-command parser below it."""
+    out = [parser]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in dict.fromkeys(action.choices.values()):
+                out.extend(_all_parsers(child))
+    return out
+
+
+def _add_plugin_commands(sub: argparse._SubParsersAction) -> None:
+    """Add the commands registered through ``lfdkit_register_commands`` (:mod:`lfdkit.command`);
+    ``record`` is the group of recording sources (``lfdkit record tablet``)."""
+    from lfdkit.registry import get_registry
+
+    groups: dict[tuple[str, ...], argparse._SubParsersAction] = {(): sub}
+    record = sub.add_parser("record", help="record demonstrations from a capture interface plugin")
+    groups[("record",)] = record.add_subparsers(dest="record_source", metavar="SOURCE")
+    record.set_defaults(_group="record")
+    for words, entry in sorted(get_registry().commands.items()):
+        for i in range(1, len(words)):
+            if words[:i] not in groups:
+                group = groups[words[:i - 1]].add_parser(words[i - 1], help=f"{words[i - 1]} commands")
+                group.set_defaults(_group=" ".join(words[:i]))
+                groups[words[:i]] = group.add_subparsers(metavar="COMMAND")
+        leaf = groups[words[:-1]].add_parser(words[-1], help=f"{entry.command.help} [{entry.provider}]")
+        entry.command.configure(leaf)
+        leaf.set_defaults(_plugin_command=entry, _group=None)
+
+
+def _record_sources() -> list[str]:
+    from lfdkit.registry import get_registry
+
+    return [" ".join(w[1:]) for w in get_registry().commands if w[0] == "record"]
+
+
+def _run_plugin_command(entry: object, args: argparse.Namespace) -> int:
+    """Run a plugin's command; an exception that is not an lfdkit error is one line naming the
+    command and its package (the traceback with ``--debug``)."""
+    from lfdkit.command import CommandEntry
+
+    assert isinstance(entry, CommandEntry)
+    try:
+        return int(entry.command.run(args))
+    except (LfdkitError, OSError, KeyboardInterrupt):
+        raise
+    except Exception as exc:
+        if args.debug:
+            raise
+        raise LfdkitError(f"command '{entry.command.name}' ({entry.provider}) raised "
+                          f"{type(exc).__name__}: {exc}") from exc
 
 
 def _claim_previous_run(out: Path | None, allow_existing: bool = False) -> runfolder.RunFolder | None:
@@ -320,7 +378,16 @@ def _main(argv: list[str] | None) -> int:
     if args.command is None:
         _parser().print_help()
         return EXIT_USER_ERROR
+    entry = getattr(args, "_plugin_command", None)
+    if entry is None and getattr(args, "_group", None):
+        print(f"lfdkit: error: '{args._group}' needs a sub-command; see lfdkit {args._group} --help"
+              + ("" if args._group != "record" or _record_sources() else
+                 " (no recording source is installed: install a capture plugin such as lfdkit-tablet)"),
+              file=sys.stderr)
+        return EXIT_USER_ERROR
     try:
+        if entry is not None:
+            return _run_plugin_command(entry, args)
         return COMMANDS[args.command](args)
     except LfdkitError as exc:
         if args.debug:

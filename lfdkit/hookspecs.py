@@ -89,6 +89,12 @@ def lfdkit_register_policys() -> list[type]:
     """
 
 
+@hookspec
+def lfdkit_register_commands() -> list[object]:
+    """Return :class:`lfdkit.command.Command` objects: sub-commands of the ``lfdkit`` CLI
+    (``lfdkit xsens record ...``). Not a component kind: commands are not named in task files."""
+
+
 def hook_name(kind: str) -> str:
     """Name of the registration hook of ``kind`` (``kernel`` -> ``lfdkit_register_kernels``)."""
     return f"lfdkit_register_{kind}s"

@@ -32,6 +32,7 @@ BUILTIN_MODULES: tuple[str, ...] = (
     "lfdkit.builtins.aligners",
     "lfdkit.builtins.uncertainties",
     "lfdkit.builtins.adaptations",
+    "lfdkit.builtins.commands",
 )
 
 ENTRY_POINT_GROUP = "lfdkit"
@@ -127,7 +128,47 @@ def collect(pm: pluggy.PluginManager | None = None) -> Registry:
                 for cls in classes:
                     _check_spec_class(cls, kind, where)
                     registry.add(Entry(kind, cls.type_name(), cls, plugin_name, package, version))
+    _collect_commands(pm, providers, registry)
     return registry
+
+
+def _collect_commands(pm: pluggy.PluginManager, providers: dict[int, tuple[str, str]],
+                      registry: Registry) -> None:
+    """Fill ``registry.commands`` from ``lfdkit_register_commands``; a name claimed twice (or a
+    core command's name) is left out and recorded in ``registry.command_conflicts``."""
+    from lfdkit.command import Command, CommandEntry
+
+    claimed: dict[tuple[str, ...], list[CommandEntry]] = {}
+    for impl in pm.hook.lfdkit_register_commands.get_hookimpls():
+        package, version = providers.get(id(impl.plugin), ("lfdkit", _lfdkit_version()))
+        where = f"the lfdkit plugin {impl.plugin_name!r} of {package} {version}"
+        try:
+            result = impl.function()
+        except Exception as exc:
+            raise PluginError(f"{where}: lfdkit_register_commands failed: {type(exc).__name__}: {exc}; "
+                              "fix or uninstall that package, or set LFDKIT_DISABLE_PLUGIN_AUTOLOAD=1") from exc
+        if not isinstance(result, (list, tuple)) or not all(isinstance(c, Command) for c in result):
+            raise PluginError(f"{where}: lfdkit_register_commands returned {result!r}, not a list of "
+                              "lfdkit.plugin.Command")
+        for command in result:
+            if not command.words:
+                raise PluginError(f"{where}: a command with an empty name")
+            claimed.setdefault(command.words, []).append(CommandEntry(command, package, version))
+    for words, entries in claimed.items():
+        name = " ".join(words)
+        if len(entries) > 1:
+            registry.command_conflicts.append(
+                f"command {name!r} is registered by {' and by '.join(e.provider for e in entries)}; "
+                "it is left out until one of them is uninstalled or disabled")
+        elif words[0] in CORE_COMMANDS and (len(words) == 1 or words[0] != "record"):
+            registry.command_conflicts.append(
+                f"command {name!r} of {entries[0].provider} clashes with lfdkit's own {words[0]!r}; left out")
+        else:
+            registry.commands[words] = entries[0]
+
+
+#: sub-commands of the core CLI (``record`` is a group that plugins fill: ``lfdkit record tablet``)
+CORE_COMMANDS = frozenset({"run", "validate", "init", "plot", "plugins", "schema", "record"})
 
 
 def _check_spec_class(cls: Any, kind: str, where: str) -> None:

@@ -35,6 +35,10 @@ class Registry:
     """Kind -> {type name -> :class:`Entry`}."""
 
     entries: dict[str, dict[str, Entry]] = field(default_factory=lambda: {k: {} for k in KINDS})
+    #: CLI commands added by plugins: words -> :class:`lfdkit.command.CommandEntry`
+    commands: dict[tuple[str, ...], Any] = field(default_factory=dict)
+    #: one line per command name claimed twice (those commands are left out)
+    command_conflicts: list[str] = field(default_factory=list)
 
     def add(self, entry: Entry) -> None:
         """Register ``entry``; a name registered twice is a :class:`PluginError` naming both."""
