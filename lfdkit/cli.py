@@ -372,9 +372,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    args = _parser().parse_args(argv)
-    if args.trace_hooks:
+    if "--trace-hooks" in (sys.argv[1:] if argv is None else argv):  # before the parser loads plugins
         os.environ["LFDKIT_TRACE_HOOKS"] = "1"
+    args = _parser().parse_args(argv)
     if args.command is None:
         _parser().print_help()
         return EXIT_USER_ERROR
