@@ -111,7 +111,11 @@ def _add_plugin_commands(sub: argparse._SubParsersAction) -> None:
     record = sub.add_parser("record", help="record demonstrations from a capture interface plugin")
     groups[("record",)] = record.add_subparsers(dest="record_source", metavar="SOURCE")
     record.set_defaults(_group="record")
-    for words, entry in sorted(get_registry().commands.items()):
+    try:
+        commands = get_registry().commands
+    except LfdkitError:  # a broken plugin: the command that loads plugins reports it (exit 2)
+        return
+    for words, entry in sorted(commands.items()):
         for i in range(1, len(words)):
             if words[:i] not in groups:
                 group = groups[words[:i - 1]].add_parser(words[i - 1], help=f"{words[i - 1]} commands")
