@@ -42,7 +42,20 @@ hyperparameters). ``--protocol`` over the 6 shapes x 7 folds: hom LML no worse o
 (largest shortfall 1.4e-11, rounding); on GShape het's mean-GP LML is higher on every fold
 (mean 564.09 vs 557.39: all 100 phases now have 6 replicates).
 
-Run: ``python benchmarks/small_fit.py [--repeats 5] [--shape GShape] [--fold 0] [--before]``
+Closed-form gradient (issue 13 point 2, :mod:`lfdkit.gp.fastlml`), measured 2026-12-18 17:27-17:32
+(shared 2-core Xeon, load average 19.8 -> 12, figures very noisy), ``--repeats 5 --autograd``,
+GShape fold 0, median fit seconds: hom 1.53, het 5.54, sklearn 39.2 (1 thread: 12.1), hom with the
+autograd gradient as before 4.09. Ratios: hom 0.039x sklearn, 0.126x its 1-thread fit (autograd:
+0.104x and 0.337x). LML: hom 472.76677797 with either gradient. ``--protocol`` over the 6 shapes x
+7 folds (``lml_autograd``: the same fits with the autograd gradient): the largest shortfall of
+the closed form against autograd 2.7e-12 (rounding), mean LML 419.0041388013 both; median fit
+2.47 s against 7.18 s with autograd (load 15-19).
+
+``--autograd`` also times ``hom_autograd`` (the same fit with the gradient from torch autograd,
+as before :mod:`lfdkit.gp.fastlml`); ``--protocol`` reports it as ``lml_autograd`` and
+``max_shortfall_vs_autograd``.
+
+Run: ``python benchmarks/small_fit.py [--repeats 5] [--shape GShape] [--fold 0] [--before] [--autograd]``
 or ``python benchmarks/small_fit.py --protocol GShape JShape ... [--protocol-het]``.
 """
 
@@ -62,6 +75,7 @@ import lfdkit
 import lfdkit.gp.replication as replication
 import lfdkit.gp.threads as threads
 from lfdkit.data.lasa import load_demo
+from lfdkit.gp.exact import ExactGP
 
 KERNEL = {"type": "matern", "nu": 2.5, "lengthscale": 0.1, "variance": 1.0}
 TARGETS = {"hom_over_sklearn": 0.25, "het_over_sklearn": 1.0}
@@ -133,6 +147,22 @@ def as_before(fn: Callable[..., tuple[float, dict[str, Any]]], pools: bool = Tru
     return run
 
 
+def autograd_path(fn: Callable[..., tuple[float, dict[str, Any]]]) -> Callable[..., tuple[float, dict[str, Any]]]:
+    """``fn`` run with the hyperparameter gradient from torch autograd, as before the closed-form
+    path (:meth:`lfdkit.gp.exact.ExactGP.value_and_grad`, :mod:`lfdkit.gp.fastlml`): the same
+    objective, the same starts, evaluated the previous way."""
+
+    def run(*args: Any) -> tuple[float, dict[str, Any]]:
+        saved = ExactGP.value_and_grad
+        ExactGP.value_and_grad = lambda self: None  # type: ignore[method-assign]
+        try:
+            return fn(*args)
+        finally:
+            ExactGP.value_and_grad = saved  # type: ignore[method-assign]
+
+    return run
+
+
 def protocol(shapes: list[str], het: bool) -> None:
     """LML now vs before on every fold of ``shapes`` (one JSON line)."""
     rows = []
@@ -142,17 +172,23 @@ def protocol(shapes: list[str], het: bool) -> None:
             for kind in (["hom", "het"] if het else ["hom"]):
                 now_s, now = fit_lfdkit(X, Y, kind == "het")
                 old_s, old = as_before(fit_lfdkit, pools=False)(X, Y, kind == "het")
+                ag_s, ag = autograd_path(fit_lfdkit)(X, Y, kind == "het")
                 rows.append({"shape": shape, "fold": fold, "model": kind, "lml_now": now["lml"],
-                             "lml_before": old["lml"], "fit_s_now": now_s, "fit_s_before": old_s,
+                             "lml_before": old["lml"], "lml_autograd": ag["lml"], "fit_s_now": now_s,
+                             "fit_s_before": old_s, "fit_s_autograd": ag_s,
                              "n_unique_now": now["n_unique"], "n_unique_before": old["n_unique"]})
-                print(f"{shape:8s} {fold} {kind}: lml now {now['lml']:.6f} before {old['lml']:.6f}  "
-                      f"fit {now_s:.2f} s / {old_s:.2f} s", flush=True)
+                print(f"{shape:8s} {fold} {kind}: lml now {now['lml']:.6f} before {old['lml']:.6f} "
+                      f"autograd {ag['lml']:.6f}  fit {now_s:.2f} s / {old_s:.2f} s / {ag_s:.2f} s", flush=True)
     out: dict[str, Any] = {"benchmark": "small_fit_protocol", "shapes": shapes, "folds": rows,
                            "loadavg_end": os.getloadavg()}
     for kind in {r["model"] for r in rows}:
         sel = [r for r in rows if r["model"] == kind]
         short = [r["lml_before"] - r["lml_now"] for r in sel]
+        short_ag = [r["lml_autograd"] - r["lml_now"] for r in sel]
         out[kind] = {"max_shortfall": max(short), "mean_lml_now": float(np.mean([r["lml_now"] for r in sel])),
+                     "max_shortfall_vs_autograd": max(short_ag),
+                     "mean_lml_autograd": float(np.mean([r["lml_autograd"] for r in sel])),
+                     "median_fit_s_autograd": statistics.median(r["fit_s_autograd"] for r in sel),
                      "mean_lml_before": float(np.mean([r["lml_before"] for r in sel])),
                      "median_fit_s_now": statistics.median(r["fit_s_now"] for r in sel),
                      "median_fit_s_before": statistics.median(r["fit_s_before"] for r in sel)}
@@ -165,6 +201,8 @@ def main() -> None:
     ap.add_argument("--shape", default="GShape")
     ap.add_argument("--fold", type=int, default=0)
     ap.add_argument("--before", action="store_true", help="also time the previous behaviour (see the module)")
+    ap.add_argument("--autograd", action="store_true",
+                    help="also time hom with the autograd gradient (as before lfdkit.gp.fastlml)")
     ap.add_argument("--protocol", nargs="*", default=None, help="check the optima on every fold of these shapes")
     ap.add_argument("--protocol-het", action="store_true", help="--protocol also for the heteroscedastic model")
     args = ap.parse_args()
@@ -178,6 +216,8 @@ def main() -> None:
         "sklearn": lambda: fit_sklearn(X, Y, False),
         "sklearn_1thread": lambda: fit_sklearn(X, Y, True),
     }
+    if args.before or args.autograd:
+        runs["hom_autograd"] = lambda: autograd_path(fit_lfdkit)(X, Y, False)
     if args.before:
         runs["hom_before"] = lambda: as_before(fit_lfdkit)(X, Y, False)
         runs["het_before"] = lambda: as_before(fit_lfdkit)(X, Y, True)

@@ -36,11 +36,7 @@ if _started_as_cli():  # an interrupt while the CLI imports: "interrupted", 130,
 
 from typing import TYPE_CHECKING, Any  # noqa: E402
 
-import pluggy  # noqa: E402
-
 __version__ = "0.1.0"
-
-hookimpl = pluggy.HookimplMarker("lfdkit")
 
 if TYPE_CHECKING:  # pragma: no cover
     from pathlib import Path
@@ -84,6 +80,17 @@ def load_policy(path: str | Path) -> Any:
     from lfdkit.persist import load_policy as _load
 
     return _load(path)
+
+
+def __getattr__(name: str) -> Any:
+    """``lfdkit.hookimpl`` (defined in :mod:`lfdkit.hookspecs`), resolved on first use: importing
+    a numerics module (``lfdkit.gp``, ...) imports this package, which must not load pluggy
+    (the layering, tests/core/test_layers.py)."""
+    if name == "hookimpl":
+        from lfdkit.hookspecs import hookimpl
+
+        return hookimpl
+    raise AttributeError(f"module 'lfdkit' has no attribute {name!r}")
 
 
 __all__ = ["__version__", "build", "hookimpl", "load_policy", "load_task", "run"]

@@ -1,6 +1,6 @@
 """The ``lfdkit`` command line.
 
-    lfdkit run TASK [--out DIR] [--seed N] [--allow-existing]
+    lfdkit run TASK [--out DIR] [--seed N] [--allow-existing] [--jobs N] [--executor local|ray]
     lfdkit validate TASK... [--data]
     lfdkit init DIR
     lfdkit plot POLICY_DIR --at NAME=VALUE[,VALUE...] ... [--out FILE.png]
@@ -10,7 +10,20 @@
 
 A user error (bad task file, bad data, unknown plugin) prints one clear
 message and exits with status 2 (1 for ``validate`` with invalid files);
-``--debug`` shows the traceback. Any ``OSError`` (disk full, permissions, a name taken by the
+``--debug`` (before or after the sub-command) shows the traceback. An exception raised inside a
+component's code (a plugin's or a built-in's: validate, build, load, align, fit, predict, adapt,
+execute, evaluate) is one line naming the stage, the kind and type, the distribution and version
+that provides it and the exception, e.g. ``lfdkit: error: learn: kernel 'spectral_mixture'
+(lfdkit-spectral 0.3.1) raised RuntimeError: ...``; every such plugin failure exits with status 3
+(:data:`EXIT_PLUGIN_ERROR`); an lfdkit error a component raises on purpose (``DataError``, ...)
+keeps status 2 and gets the same ``stage: kind 'type' (package version):`` prefix
+(:mod:`lfdkit.attribution`).
+
+``--disable-plugin NAME`` (repeatable, before the sub-command; or
+``LFDKIT_DISABLE_PLUGINS=NAME,NAME``) switches one plugin off by its entry-point or distribution
+name, e.g. one of two packages that register the same type name (``lfdkit plugins`` lists such
+conflicts; only a task that uses the name fails). ``LFDKIT_DISABLE_PLUGIN_AUTOLOAD=1`` switches off
+every installed plugin (the built-ins stay). Any ``OSError`` (disk full, permissions, a name taken by the
 wrong kind of file) is one line naming the path. SIGINT and SIGTERM, at any moment, print
 ``lfdkit: interrupted`` and exit with status 130: before the run folder is opened the process
 ends at once (nothing has been written); after, the run unwinds so that the folder is left with
@@ -28,9 +41,11 @@ import sys
 from pathlib import Path
 
 from lfdkit import __version__, _started_as_cli, runfolder
-from lfdkit.errors import LfdkitError, SpecError
+from lfdkit.errors import ComponentError, LfdkitError, SpecError
 
 EXIT_USER_ERROR = 2
+#: an exception that is not an lfdkit error escaped a component's (plugin's) code
+EXIT_PLUGIN_ERROR = 3
 EXIT_INTERRUPTED = 130
 #: ``lfdkit validate`` prints at most this many problems of one file, then a line counting the rest
 MAX_PROBLEM_LINES = 200
@@ -52,8 +67,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"lfdkit {__version__}")
     p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     p.add_argument("--trace-hooks", action="store_true", help="print every plugin hook call on stderr")
+    p.add_argument("--disable-plugin", action="append", default=[], metavar="NAME",
+                   help="switch off the plugin NAME (entry-point or distribution name; repeatable; "
+                        "also $LFDKIT_DISABLE_PLUGINS=NAME,NAME)")
     p.add_argument("--threads", type=_non_negative_int, default=None, metavar="N",
-                   help="torch threads for the numerics (default: $LFDKIT_THREADS or 1; small dense GP "
+                   help="threads of torch and of numpy's and scipy's BLAS (default: $LFDKIT_THREADS or 1; small dense GP "
                         "problems are fastest on one thread, and much slower on several when cores are busy)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -65,6 +83,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--allow-existing", action="store_true",
                    help="write into an existing folder that is not an lfdkit run folder; lfdkit still deletes "
                         "and replaces nothing it did not write there")
+    from lfdkit.executors import add_arguments as add_executor_arguments
+
+    add_executor_arguments(r)  # --jobs N, --executor {local,ray}, --ray-address (lfdkit.executors)
 
     v = sub.add_parser("validate", help="check task files; one line per problem")
     v.add_argument("tasks", type=Path, nargs="+", help="task files")
@@ -145,7 +166,7 @@ def _run_plugin_command(entry: object, args: argparse.Namespace) -> int:
     except Exception as exc:
         if args.debug:
             raise
-        raise LfdkitError(f"command '{entry.command.name}' ({entry.provider}) raised "
+        raise ComponentError(f"command '{entry.command.name}' ({entry.provider}) raised "
                           f"{type(exc).__name__}: {exc}") from exc
 
 
@@ -167,6 +188,9 @@ def _claim_previous_run(out: Path | None, allow_existing: bool = False) -> runfo
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from lfdkit.executors import from_args
+
+    executor = from_args(args)  # its options checked before the folder is claimed; starts nothing yet
     early = _claim_previous_run(args.out, args.allow_existing)
     try:
         _set_threads(args.threads)
@@ -184,17 +208,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(line, file=sys.stderr)
     out = args.out if args.out is not None else Path("runs") / task.name
     try:  # run_task takes the claimed folder over (and closes it with the outcome)
-        report = run_task(task, out=out, seed=args.seed, progress=not args.quiet,
-                          allow_existing=args.allow_existing, folder=early)
+        try:
+            report = run_task(task, out=out, seed=args.seed, progress=not args.quiet,
+                              allow_existing=args.allow_existing, folder=early, executor=executor)
+        finally:
+            executor.close()
     except LfdkitError as exc:  # a run-time error about a setting points at it in the task file
         from lfdkit.spec.validate import locate_message
 
-        located = locate_message(args.task, str(exc))
-        if located == str(exc) or args.debug:
+        own = exc.message if exc.attribution is not None else str(exc)  # without the component prefix
+        located = locate_message(args.task, own)
+        if located == own or args.debug:
             raise
+        if exc.attribution is not None:
+            located = f"{exc.attribution.prefix}: {located}"
         if isinstance(exc, SpecError):
             raise SpecError([located]) from None
-        raise LfdkitError(located) from None
+        raise (ComponentError if isinstance(exc, ComponentError) else LfdkitError)(located) from None
     from lfdkit.report.console import print_summary
 
     print_summary(report, out)
@@ -264,15 +294,30 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_plugins(args: argparse.Namespace) -> int:
+    """Every registered component and plugin command, then the conflicts (a type or command name
+    that two packages claim, left out until one is uninstalled or disabled) and the disabled
+    plugins."""
     from lfdkit.registry import get_registry
 
-    entries = get_registry().all()
-    rows = [(e.kind, e.name, e.package, e.version, e.plugin) for e in entries]
+    registry = get_registry()
+    rows = [(e.kind, e.name, e.package, e.version, e.plugin) for e in registry.all()]
+    rows += [("command", " ".join(words), e.package, e.version, "")
+             for words, e in sorted(registry.commands.items())]
+    for kind, claimed in registry.conflicts.items():
+        for name in sorted(claimed):
+            rows += [(kind, name, e.package, e.version, f"{e.plugin} (CONFLICT)") for e in claimed[name]]
     headers = ("kind", "type", "package", "version", "module")
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(headers)]
     print("  ".join(h.ljust(w) for h, w in zip(headers, widths)).rstrip())
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    conflicts = registry.conflict_lines() + list(registry.command_conflicts)
+    if conflicts:
+        print(f"\nconflicts ({len(conflicts)}):")
+        for line in conflicts:
+            print(f"  {line}")
+    if registry.disabled:
+        print(f"\ndisabled: {', '.join(registry.disabled)}")
     return 0
 
 
@@ -294,9 +339,9 @@ def _set_threads(n: int | None) -> None:
             raise LfdkitError(f"LFDKIT_THREADS: expected a whole number of threads >= 0 (0: torch's default), "
                               f"got {text!r}")
     if n > 0:
-        import torch
+        from lfdkit.gp.threads import limit_threads
 
-        torch.set_num_threads(n)
+        limit_threads(n)  # torch and the BLAS pools of numpy and scipy
 
 
 COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "init": _cmd_init, "plot": _cmd_plot,
@@ -375,9 +420,57 @@ def main(argv: list[str] | None = None) -> int:
     return status
 
 
+def _disable_plugins(words: list[str]) -> str | None:
+    """Add the ``--disable-plugin NAME`` (``--disable-plugin=NAME``) names given before the
+    sub-command to ``LFDKIT_DISABLE_PLUGINS``, before any plugin is loaded; returns the previous
+    value of that variable ("" when unset, None when nothing was given), which :func:`_main`
+    puts back when the command ends (``main()`` called in-process leaves no trace)."""
+    from lfdkit.plugins import DISABLE_ENV, disabled_plugins
+
+    names: list[str] = []
+    for i, word in enumerate(words):
+        if word == "--" or (not word.startswith("-") and (i == 0 or words[i - 1] != "--disable-plugin")):
+            break  # the sub-command: what follows is its own
+        if word == "--disable-plugin" and i + 1 < len(words):
+            names.append(words[i + 1])
+        elif word.startswith("--disable-plugin="):
+            names.append(word.split("=", 1)[1])
+    if not names:
+        return None
+    from lfdkit.registry import reset_registry
+
+    previous = os.environ.get(DISABLE_ENV, "")
+    os.environ[DISABLE_ENV] = ",".join(dict.fromkeys([*disabled_plugins(), *names]))
+    reset_registry()
+    return previous
+
+
+def _restore_plugins(previous: str | None) -> None:
+    """Undo :func:`_disable_plugins`."""
+    if previous is None:
+        return
+    from lfdkit.plugins import DISABLE_ENV
+    from lfdkit.registry import reset_registry
+
+    if previous:
+        os.environ[DISABLE_ENV] = previous
+    else:
+        os.environ.pop(DISABLE_ENV, None)
+    reset_registry()
+
+
 def _main(argv: list[str] | None) -> int:
-    if "--trace-hooks" in (sys.argv[1:] if argv is None else argv):  # before the parser loads plugins
+    words = list(sys.argv[1:] if argv is None else argv)
+    if "--trace-hooks" in words:  # before the parser loads plugins
         os.environ["LFDKIT_TRACE_HOOKS"] = "1"
+    previous = _disable_plugins(words)  # likewise: the parser adds the plugins' commands
+    try:
+        return _run_command(argv)
+    finally:
+        _restore_plugins(previous)
+
+
+def _run_command(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     if args.command is None:
         _parser().print_help()
@@ -397,7 +490,7 @@ def _main(argv: list[str] | None) -> int:
         if args.debug:
             raise
         print(f"lfdkit: error: {exc}", file=sys.stderr)
-        return EXIT_USER_ERROR
+        return EXIT_PLUGIN_ERROR if isinstance(exc, ComponentError) else EXIT_USER_ERROR
     except BrokenPipeError:  # output piped into e.g. `head`
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1

@@ -7,9 +7,35 @@ non-zero. Numerical failures are typed so that callers can react to them.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Attribution:
+    """Who raised an error inside a component's code (:mod:`lfdkit.attribution`)."""
+
+    stage: str  #: pipeline stage (``acquire``, ``learn``, ...) or command step (``validate``, ``load``)
+    kind: str  #: component kind (``kernel``, ``policy``, ...)
+    name: str  #: registered type name
+    package: str  #: distribution that provides it
+    version: str  #: its version
+    within: str = ""  #: the enclosing component (``policy 'gp'``) when a nested one raised
+
+    @property
+    def prefix(self) -> str:
+        """``learn: kernel 'se' (lfdkit 0.1.0)`` (``... of policy 'gp'`` when nested)."""
+        inside = f" of {self.within}" if self.within else ""
+        who = " ".join(part for part in (self.package, self.version) if part)
+        return f"{self.stage}: {self.kind} {self.name!r}{f' ({who})' if who else ''}{inside}"
+
 
 class LfdkitError(Exception):
     """Base class of every error lfdkit raises on purpose."""
+
+    #: set when the error was raised inside a component's code (its message then starts with
+    #: :attr:`Attribution.prefix`); ``message`` is then the component's own message
+    attribution: Attribution | None = None
+    message: str = ""
 
 
 class SpecError(LfdkitError):
@@ -26,6 +52,13 @@ class SpecError(LfdkitError):
 
 class PluginError(LfdkitError):
     """A plugin could not be loaded, or two plugins register the same type name."""
+
+
+class ComponentError(LfdkitError):
+    """An exception that is not an :class:`LfdkitError` escaped a component's code (a bug in the
+    component, or a case it does not handle): one line ``STAGE: KIND 'TYPE' (PACKAGE VERSION)
+    raised EXCEPTION: MESSAGE`` (:mod:`lfdkit.attribution`); the CLI exits with status 3
+    (``lfdkit.cli.EXIT_PLUGIN_ERROR``), the original exception is chained (``--debug``)."""
 
 
 class DataError(LfdkitError):

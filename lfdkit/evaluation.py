@@ -1,6 +1,6 @@
 """Evaluation protocols of the pipeline's ``evaluate`` stage.
 
-Each protocol takes the :class:`lfdkit.pipeline.RunContext`, refits fresh
+Each protocol takes the :class:`lfdkit.runcontext.RunContext`, refits fresh
 policies from the task's spec where it needs to, and records metrics
 (``ctx.metrics``: scalars and per-fold lists) and details (``ctx.details``).
 The metric functions themselves are numerics in :mod:`lfdkit.metrics`.
@@ -15,16 +15,20 @@ same test samples. Variants are run on exactly the folds and named splits of the
 (``<variant>.<metric>``, ``<variant>.<split>.<metric>``). Every metric is also given per output
 (``<metric>[<output>]``), with the units of all of them in ``details.metric_units``.
 
-A protocol declares, with :func:`protocol`, which ``evaluate`` settings it reads (``uses``:
-any of ``test``, ``test_fraction``, ``stratify``, ``variants``, ``splits``, ``metrics``,
-``test_alignment``) and the model of its
+Protocols and metrics are registered component kinds (hooks ``lfdkit_register_protocols`` and
+``lfdkit_register_metrics``; the built-ins in :mod:`lfdkit.builtins.protocols` and
+:mod:`lfdkit.builtins.metrics` are registered exactly like a plugin's): :func:`protocols` and
+:func:`metric` look them up in the registry. A protocol (:class:`lfdkit.contracts.EvaluationProtocol`)
+declares which ``evaluate`` settings it reads (``uses``: any of ``test``, ``test_fraction``,
+``stratify``, ``variants``, ``splits``, ``metrics``, ``test_alignment``) and the model of its
 ``evaluate.options``; ``lfdkit validate`` then reports settings it would ignore and bad or
-unknown options at their lines. A protocol registered without a declaration is not checked.
+unknown options at their lines.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -35,7 +39,7 @@ from lfdkit.errors import DataError, SpecError
 from lfdkit.spec.types import PositiveFloat, PositiveInt
 
 if TYPE_CHECKING:
-    from lfdkit.pipeline import RunContext
+    from lfdkit.runcontext import RunContext
 
 
 class NoOptions(BaseModel):
@@ -62,26 +66,37 @@ class OnlineAdaptationOptions(BaseModel):
                                                               "(1 to 1000000: more would not fit in memory)")
 
 
-def protocol(*, uses: tuple[str, ...] = (), options: type[BaseModel] = NoOptions
-             ) -> Callable[[Callable[[RunContext], None]], Callable[[RunContext], None]]:
-    """Declare what an evaluation protocol reads: the ``evaluate`` settings in ``uses`` and its
-    ``evaluate.options`` model (pydantic, ``extra="forbid"``); see the module docstring."""
+def protocols() -> dict[str, Any]:
+    """The registered evaluation protocols: name -> :class:`lfdkit.contracts.EvaluationProtocol`."""
+    from lfdkit.registry import get_registry
 
-    def mark(fn: Callable[[RunContext], None]) -> Callable[[RunContext], None]:
-        fn.uses = frozenset(uses)  # type: ignore[attr-defined]
-        fn.options = options  # type: ignore[attr-defined]
-        return fn
+    return {name: entry.component for name, entry in get_registry().entries["protocol"].items()}
 
-    return mark
+
+def metric(name: str) -> Any:
+    """The registered metric ``name`` (:class:`lfdkit.contracts.Metric`); a :class:`SpecError`
+    for an unknown (or doubly registered) name."""
+    from lfdkit.registry import get_registry
+
+    return get_registry().component("metric", name)
+
+
+def metric_unit_pattern(name: str) -> str | None:
+    """The ``unit`` pattern of the registered metric ``name`` (None: unknown or unregistered)."""
+    from lfdkit.registry import get_registry
+
+    entry = get_registry().entries["metric"].get(name)
+    return None if entry is None else entry.component.unit
 
 
 def option_problems(name: str, options: dict[str, Any],
-                    protocols: dict[str, Callable[..., Any]] | None = None) -> list[tuple[tuple[Any, ...], str]]:
-    """Problems of ``evaluate.options`` for protocol ``name`` as (location, message) pairs."""
-    fn = (PROTOCOLS if protocols is None else protocols).get(name)
-    model = getattr(fn, "options", None)
-    if model is None:
+                    registered: dict[str, Any] | None = None) -> list[tuple[tuple[Any, ...], str]]:
+    """Problems of ``evaluate.options`` for protocol ``name`` (of ``registered``, default: the
+    registry's) as (location, message) pairs; none for an unknown protocol (reported as such)."""
+    proto = (protocols() if registered is None else registered).get(name)
+    if proto is None:
         return []
+    model = proto.options or NoOptions
     try:
         model.model_validate(options)
     except ValidationError as exc:
@@ -102,7 +117,8 @@ def option_problems(name: str, options: dict[str, Any],
 def protocol_options(ctx: RunContext) -> Any:
     """The validated ``evaluate.options`` of the task's protocol (defaults filled in)."""
     name = ctx.task.evaluate.protocol
-    model = getattr(PROTOCOLS.get(name), "options", None) or NoOptions
+    proto = protocols().get(name)
+    model = (proto.options if proto is not None else None) or NoOptions
     problems = option_problems(name, ctx.task.evaluate.options)
     if problems:
         raise SpecError([f"{'.'.join(map(str, loc))}: {msg}" for loc, msg in problems])
@@ -110,27 +126,24 @@ def protocol_options(ctx: RunContext) -> Any:
 
 
 def score(name: str, Y: np.ndarray, pred: Any) -> float:
-    """Metric ``name`` of a prediction against ``Y`` (n, m).
+    """Metric ``name`` (the registered :class:`lfdkit.contracts.Metric`) of a prediction against
+    ``Y`` (n, m), after checking that ``Y`` and the prediction's ``mean``/``var`` have matching
+    shapes, are finite and ``var >= 0``; a score that is not finite is a :class:`NumericalError`.
 
-    NLPD and coverage use the prediction's own distribution when it has one
-    (``logpdf(Y)`` and ``interval(level)``, e.g. a Student-t predictive); other
+    The built-in ``nlpd`` and ``coverage95`` use the prediction's own distribution when it has
+    one (:class:`lfdkit.contracts.PredictiveDistribution`, e.g. a Student-t predictive); other
     metrics, and Gaussian predictions, use ``mean`` and ``var``.
     """
+    from lfdkit.attribution import component_errors
     from lfdkit.errors import NumericalError
-    from lfdkit.metrics import METRICS, _prepare
+    from lfdkit.metrics import _prepare
 
     # the prediction's own logpdf/interval bypass the metrics' checks: a NaN mean or variance
     # gave a NaN NLPD and a coverage of 0 (NaN never lies inside an interval), silently
     _prepare(Y, pred.mean, pred.var)
-    if name == "nlpd" and hasattr(pred, "logpdf"):
-        value = float(-np.mean(pred.logpdf(Y)))
-    elif name == "coverage95" and hasattr(pred, "interval"):
-        lo, hi = pred.interval(0.95)
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-            raise NumericalError("metric coverage95: the predictive interval holds NaN or inf")
-        value = float(np.mean((Y >= lo) & (Y <= hi)))
-    else:
-        value = float(METRICS[name](Y, pred.mean, pred.var))
+    scorer = metric(name)
+    with component_errors("evaluate", "metric", name):
+        value = float(scorer.score(Y, pred))
     if not np.isfinite(value):
         raise NumericalError(f"metric {name}: the score is {value} (the predictive density of a test "
                              "value underflows or the prediction is degenerate)")
@@ -138,19 +151,18 @@ def score(name: str, Y: np.ndarray, pred: Any) -> float:
 
 
 def score_per_output(name: str, Y: np.ndarray, pred: Any) -> np.ndarray:
-    """``(m,)`` metric ``name`` of each output of a prediction against ``Y`` (n, m), with the
-    prediction's own distribution where it has one (as :func:`score`)."""
+    """``(m,)`` metric ``name`` of each output of a prediction against ``Y`` (n, m)
+    (``Metric.per_output``, checked as :func:`score`)."""
+    from lfdkit.attribution import component_errors
     from lfdkit.errors import NumericalError
-    from lfdkit.metrics import PER_OUTPUT, _prepare
+    from lfdkit.metrics import _prepare
 
     _prepare(Y, pred.mean, pred.var)
-    if name == "nlpd" and hasattr(pred, "logpdf"):
-        value = -np.mean(np.asarray(pred.logpdf(Y), dtype=np.float64).reshape(np.shape(Y)), axis=0)
-    elif name == "coverage95" and hasattr(pred, "interval"):
-        lo, hi = pred.interval(0.95)
-        value = np.mean((Y >= lo) & (Y <= hi), axis=0).astype(np.float64)
-    else:
-        value = np.asarray(PER_OUTPUT[name](Y, pred.mean, pred.var), dtype=np.float64)
+    scorer = metric(name)
+    with component_errors("evaluate", "metric", name):
+        value = np.asarray(scorer.per_output(Y, pred), dtype=np.float64)
+    if value.shape != (np.shape(Y)[1] if np.ndim(Y) == 2 else 1,):
+        raise NumericalError(f"metric {name}: per_output returned shape {value.shape}, not one value per output")
     if not np.all(np.isfinite(value)):
         raise NumericalError(f"metric {name}: a per-output score is not finite")
     return value
@@ -170,14 +182,15 @@ def _output_units(ctx: RunContext) -> dict[str, str | None]:
 def _record_units(ctx: RunContext, names: list[str]) -> None:
     """``details.metric_units``: the unit of each aggregate metric and of each per-output one
     (``<metric>[<output>]``); they apply to every prefixed name (``<variant>.<split>.<metric>``)."""
-    from lfdkit.metrics import aggregate_unit, metric_unit
+    from lfdkit.metrics import aggregate_unit_of, unit_of
 
     units = _output_units(ctx)
     table = ctx.details.setdefault("metric_units", {})
     for name in names:
-        table[name] = aggregate_unit(name, units)
+        pattern = metric_unit_pattern(name)
+        table[name] = aggregate_unit_of(pattern, units)
         for out, unit in units.items():
-            table[f"{name}[{out}]"] = metric_unit(name, unit)
+            table[f"{name}[{out}]"] = unit_of(pattern, unit)
 
 
 def _score(ctx: RunContext, policy: Any, test: Dataset, alignment: Any = None) -> dict[str, Any]:
@@ -216,27 +229,90 @@ def _summarise(ctx: RunContext, folds: list[tuple[str, dict[str, Any]]], prefix:
 Fold = tuple[str, Dataset, Dataset]
 
 
-def _run_folds(ctx: RunContext, folds: list[Fold], spec: Any, prefix: str, what: str) -> None:
-    """Fit (alignment and policy) on each fold's training part only and score its test part."""
-    label = f" ({prefix.rstrip('.')})" if prefix else ""
-    results = []
-    items = ctx.progress.track(folds, f"{what}{label}") if len(folds) > 1 else folds
-    for name, train, test in items:
-        aligned, alignment = _fold_alignment(ctx, train)
-        policy = ctx.fit_policy(aligned, spec)
-        result = _score(ctx, policy, test, alignment)
-        result["reference"] = getattr(alignment, "reference", None) if alignment is not None else None
-        results.append((name, result))
-    _summarise(ctx, results, prefix)
+#: A group of folds scored for one policy: (folds, policy spec or None for the task's, metric prefix).
+FoldGroup = tuple[list[Fold], Any, str]
 
 
-def _fold_alignment(ctx: RunContext, train: Dataset) -> tuple[Dataset, Any]:
-    """The alignment fitted on ``train`` alone (cached by its demonstrations: variants share it)."""
-    key = tuple(train.names)
+@dataclass(frozen=True)
+class FoldJob:
+    """One fold of one policy, self-contained so that any worker can run it
+    (:func:`fit_and_score`, :mod:`lfdkit.executors`): the task spec, the job's seed
+    (:func:`lfdkit.executors.job_seed`), the fold's aligned training demonstrations and fitted
+    alignment, its test demonstrations as recorded, and the policy spec (None: the task's)."""
+
+    task: Any
+    seed: int
+    name: str
+    train: Dataset
+    alignment: Any
+    test: Dataset
+    spec: Any
+
+
+@dataclass(frozen=True)
+class AlignJob:
+    """The alignment of one fold's training demonstrations (:func:`fit_alignment`)."""
+
+    task: Any
+    seed: int
+    train: Dataset
+
+
+def _job_context(task: Any, seed: int) -> RunContext:
+    """A fresh context holding only the task and the job's seed: a job reads nothing else."""
+    from pathlib import Path
+
+    from lfdkit.runcontext import RunContext
+    from lfdkit.report.progress import StageProgress
+
+    return RunContext(task=task, out_dir=Path("."), rng=np.random.default_rng(seed),
+                      progress=StageProgress(False), seed=seed)
+
+
+def fit_alignment(job: AlignJob) -> tuple[Dataset, Any]:
+    """:meth:`RunContext.align` of the job's training demonstrations (a job of an executor)."""
+    return _job_context(job.task, job.seed).align(job.train)
+
+
+def fit_and_score(job: FoldJob) -> dict[str, Any]:
+    """Fit the policy on the fold's training part only and score its test part (a job of an
+    executor; the same in this process and in a worker)."""
+    ctx = _job_context(job.task, job.seed)
+    policy = ctx.fit_policy(job.train, job.spec)
+    result = _score(ctx, policy, job.test, job.alignment)
+    result["reference"] = getattr(job.alignment, "reference", None) if job.alignment is not None else None
+    return result
+
+
+def _run_folds(ctx: RunContext, groups: list[FoldGroup], what: str) -> None:
+    """Fit (alignment and policy) on each fold's training part only and score its test part, for
+    every group; all folds are jobs of ``ctx.executor`` (in this process without one): first the
+    alignment of each distinct training set (shared by the groups), then one fit per fold and
+    group. Results are summarised in the order of the groups and folds, however they ran."""
+    from lfdkit.executors import SerialExecutor, job_seed
+
+    executor = ctx.executor if ctx.executor is not None else SerialExecutor()
+    trains = list({tuple(train.names): train for folds, _, _ in groups for _, train, _ in folds}.items())
     cache = ctx.cache.setdefault("fold_alignments", {})
-    if key not in cache:
-        cache[key] = ctx.align(train)
-    return cache[key]
+    todo = [(key, train) for key, train in trains if key not in cache]
+    if ctx.task.align is None:
+        cache.update((key, (train, None)) for key, train in todo)
+    else:
+        align_jobs = [AlignJob(ctx.task, job_seed(ctx.seed, i), train) for i, (_, train) in enumerate(todo)]
+        cache.update(zip([key for key, _ in todo], executor.map(fit_alignment, align_jobs)))
+    jobs = []
+    for folds, spec, _ in groups:
+        for name, train, test in folds:
+            aligned, alignment = cache[tuple(train.names)]
+            jobs.append(FoldJob(ctx.task, job_seed(ctx.seed, len(jobs)), name, aligned, alignment, test, spec))
+    if executor.workers > 1 and len(jobs) > 1:
+        ctx.progress.note(f"{len(jobs)} fold fits on {executor.workers} workers")
+    results = executor.map(fit_and_score, jobs)
+    if len(jobs) > 1:
+        results = ctx.progress.track(results, what, total=len(jobs))
+    results = iter(list(results))
+    for folds, _, prefix in groups:
+        _summarise(ctx, [(name, next(results)) for name, _, _ in folds], prefix)
 
 
 def _learning_set(ctx: RunContext) -> Dataset:
@@ -372,32 +448,26 @@ def _record_evaluation(ctx: RunContext) -> None:
     ctx.details["evaluation"] = info
 
 
-def _with_variants(make_folds: Callable[[RunContext], list[Fold]], what: str, uses: tuple[str, ...] = ()
-                   ) -> Callable[[RunContext], None]:
-    """Run the protocol's folds, then the named splits, for the task's policy and then for every
-    variant on exactly the same folds (the same training and test demonstrations)."""
-
-    def run(ctx: RunContext) -> None:
-        protocol_options(ctx)
-        _record_evaluation(ctx)
-        _record_units(ctx, list(ctx.task.evaluate.metrics))
-        main = make_folds(ctx)
-        named = _named_splits(ctx)
-        policies: list[tuple[Any, str]] = [(None, "")]
-        policies += [(v.policy, f"{name}.") for name, v in ctx.task.evaluate.variants.items()]
-        for spec, prefix in policies:
-            if prefix:
-                ctx.progress.note(f"variant {prefix.rstrip('.')}")
-            if main:
-                _run_folds(ctx, main, spec, prefix, what)
-            for name, train, test in named:
-                _run_folds(ctx, [(name, train, test)], spec, f"{prefix}{name}.", f"split {name}")
-
-    run.__doc__ = make_folds.__doc__
-    return protocol(uses=("variants", "splits", "metrics", "test_alignment", *uses))(run)
+def run_with_variants(ctx: RunContext, make_folds: Callable[[RunContext], list[Fold]], what: str) -> None:
+    """Run the protocol's folds (``make_folds(ctx)``), then the named splits, for the task's policy
+    and then for every variant on exactly the same folds (the same training and test
+    demonstrations): the work of the built-in ``leave_one_out`` and ``train_test`` protocols
+    (:mod:`lfdkit.builtins.protocols`), usable by a plugin's protocol with its own folds."""
+    protocol_options(ctx)
+    _record_evaluation(ctx)
+    _record_units(ctx, list(ctx.task.evaluate.metrics))
+    main = make_folds(ctx)
+    named = _named_splits(ctx)
+    policies: list[tuple[Any, str]] = [(None, "")]
+    policies += [(v.policy, f"{name}.") for name, v in ctx.task.evaluate.variants.items()]
+    groups: list[FoldGroup] = []  # every fold of every policy: independent jobs (ctx.executor)
+    for spec, prefix in policies:
+        if main:
+            groups.append((main, spec, prefix))
+        groups += [([(name, train, test)], spec, f"{prefix}{name}.") for name, train, test in named]
+    _run_folds(ctx, groups, what)
 
 
-@protocol(options=OnlineAdaptationOptions)
 def online_adaptation(ctx: RunContext) -> None:
     """For each held-out demonstration (``evaluate.holdout``): at every ``step`` phase samples,
     condition the learnt policy on the motion observed so far (via-points) and measure the MSPE
@@ -460,9 +530,6 @@ def _final(values: np.ndarray, final_fraction: float = 1.0 / 3.0) -> float:
     return float(np.mean(values[start:]))
 
 
-#: Evaluation protocols by name (``evaluate.protocol``); each records into ``ctx.metrics``.
-PROTOCOLS: dict[str, Callable[[RunContext], None]] = {
-    "leave_one_out": _with_variants(_leave_one_out, "leave-one-out folds"),
-    "train_test": _with_variants(_train_test, "train/test split", uses=("test", "test_fraction", "stratify")),
-    "online_adaptation": online_adaptation,
-}
+#: the fold makers of the built-in protocols (:mod:`lfdkit.builtins.protocols`)
+leave_one_out_folds = _leave_one_out
+train_test_folds = _train_test

@@ -2,9 +2,12 @@
 
 Each hook registers component *types*, not behaviour: it returns a list of
 spec classes (subclasses of :class:`lfdkit.spec.base.ComponentSpec`), each
-keyed by its ``type: Literal["name"]`` field. The core collects them into the
-registry after every plugin has loaded and builds the task-file model from
-them. Built-in components are registered through exactly these hooks.
+keyed by its ``type: Literal["name"]`` field; the hooks of ``protocol`` and ``metric``
+(named in a task file by a bare string) return objects keyed by their ``name``. The core
+collects them into the registry after every plugin has loaded and builds the task-file model
+from them. Built-in components (protocols and metrics included) are registered through exactly
+these hooks. A name two packages register is left out of the registry (only a task using it
+fails, naming both; ``lfdkit plugins`` lists the conflict).
 
 A plugin package exposes a module through the entry-point group ``lfdkit``::
 
@@ -19,8 +22,13 @@ from __future__ import annotations
 import pluggy
 
 hookspec = pluggy.HookspecMarker("lfdkit")
+#: marks a plugin's hook implementations (re-exported as ``lfdkit.hookimpl`` and ``lfdkit.plugin.hookimpl``)
+hookimpl = pluggy.HookimplMarker("lfdkit")
 
-#: Component kinds and the hook that registers each.
+#: Component kinds and the hook that registers each. ``protocol`` and ``metric`` are named in a
+#: task file by a bare string (``evaluate.protocol``, ``evaluate.metrics``); their hooks return
+#: objects (:class:`lfdkit.contracts.EvaluationProtocol`, :class:`lfdkit.contracts.Metric`)
+#: rather than spec classes.
 KINDS: tuple[str, ...] = (
     "kernel",
     "uncertainty",
@@ -29,29 +37,42 @@ KINDS: tuple[str, ...] = (
     "interface",
     "backend",
     "policy",
+    "protocol",
+    "metric",
 )
+
+#: The kinds whose hooks return objects keyed by their ``name`` attribute (not spec classes).
+OBJECT_KINDS: frozenset[str] = frozenset({"protocol", "metric"})
 
 
 @hookspec
 def lfdkit_register_kernels() -> list[type]:
-    """Return covariance-function spec classes (kind ``kernel``).
+    """Return covariance-function spec classes (kind ``kernel``; subclasses of
+    ``lfdkit.plugin.KernelSpec``).
 
-    Built objects follow :class:`lfdkit.gp.kernels.base.Kernel`:
-    ``k(X1, X2) -> (n1, n2)`` array and ``k.diag(X) -> (n,)``.
+    Built objects are ``lfdkit.plugin.Kernel`` subclasses: ``k(X1, X2) -> (n1, n2)`` array,
+    ``k.diag(X) -> (n,)``, ``k.to_spec()`` with the spec's ``type``. Contract:
+    ``lfdkit.testing.check_kernel``.
     """
 
 
 @hookspec
 def lfdkit_register_uncertaintys() -> list[type]:
-    """Return task-uncertainty (noise model) spec classes (kind ``uncertainty``)."""
+    """Return task-uncertainty (noise model) spec classes (kind ``uncertainty``).
+
+    Built objects follow :class:`lfdkit.contracts.Uncertainty`: ``make_policy(base) -> Policy``,
+    ``to_spec()``. Contract: ``lfdkit.testing.check_uncertainty``.
+    """
 
 
 @hookspec
 def lfdkit_register_aligners() -> list[type]:
     """Return temporal-alignment spec classes (kind ``aligner``).
 
-    Built objects take a list of demonstrations and return them aligned on a
-    common phase.
+    Built objects follow :class:`lfdkit.contracts.Aligner`: ``align(demos, channels) ->
+    list[Demonstration]``, the same number of demonstrations in the same order, every channel
+    kept, phases non-decreasing from 0 to 1 (optionally ``fit(demos, channels) -> Alignment``).
+    Contract: ``lfdkit.testing.check_aligner``.
     """
 
 
@@ -59,7 +80,9 @@ def lfdkit_register_aligners() -> list[type]:
 def lfdkit_register_adaptations() -> list[type]:
     """Return policy-adaptation spec classes (kind ``adaptation``).
 
-    Built objects return a *new* policy and never modify the one given.
+    Built objects follow :class:`lfdkit.contracts.Adaptation`: ``apply(policy, context=None)``
+    returns a *new* policy and never modifies the one given; the spec's ``restore`` reloads the
+    policies it makes. Contract: ``lfdkit.testing.check_adaptation``.
     """
 
 
@@ -67,8 +90,10 @@ def lfdkit_register_adaptations() -> list[type]:
 def lfdkit_register_interfaces() -> list[type]:
     """Return demonstration-source spec classes (kind ``interface``).
 
-    Built objects have ``load(rng=None, base_dir=None) -> list[Demonstration]``; relative
-    paths are resolved against ``base_dir`` (the task file's folder).
+    Built objects follow :class:`lfdkit.contracts.Interface`: ``load(rng=None, base_dir=None)
+    -> list[Demonstration]`` (both passed by keyword); relative paths are resolved against
+    ``base_dir`` (the task file's folder); a missing or malformed file is a ``DataError``.
+    Contract: ``lfdkit.testing.check_interface``.
     """
 
 
@@ -76,7 +101,9 @@ def lfdkit_register_interfaces() -> list[type]:
 def lfdkit_register_backends() -> list[type]:
     """Return robot-backend spec classes (kind ``backend``).
 
-    Built objects have ``execute(policy, context) -> dict`` of metrics.
+    Built objects follow :class:`lfdkit.contracts.Backend`: ``execute(policy, context) -> dict``
+    of finite metrics, ``context`` an :class:`lfdkit.context.ExecutionContext`. Contract:
+    ``lfdkit.testing.check_backend``.
     """
 
 
@@ -84,8 +111,31 @@ def lfdkit_register_backends() -> list[type]:
 def lfdkit_register_policys() -> list[type]:
     """Return policy (model) spec classes (kind ``policy``).
 
-    Built objects have ``fit(X, Y)``, ``predict(Xs, full_cov=False)``,
-    ``save(dir)`` and a classmethod ``load(dir)``.
+    Built objects follow :class:`lfdkit.contracts.Policy`: ``fit(X, Y, **data)``,
+    ``predict(Xs, full_cov=False) -> Prediction``, ``save(dir)`` and a classmethod ``load(dir)``
+    (reloading bit for bit). Contract: ``lfdkit.testing.check_policy``.
+    """
+
+
+@hookspec
+def lfdkit_register_protocols() -> list[object]:
+    """Return evaluation protocols (kind ``protocol``): objects following
+    :class:`lfdkit.contracts.EvaluationProtocol` (subclass it), each keyed by its ``name``,
+    the value of a task file's ``evaluate.protocol``.
+
+    ``protocol.run(context)`` scores the task's policy (it may refit fresh ones from the task's
+    spec) and records into ``context.metrics``; ``uses`` and ``options`` declare the
+    ``evaluate`` settings it reads, which ``lfdkit validate`` checks.
+    """
+
+
+@hookspec
+def lfdkit_register_metrics() -> list[object]:
+    """Return metrics (kind ``metric``): objects following :class:`lfdkit.contracts.Metric`
+    (subclass it), each keyed by its ``name``, as listed in a task file's ``evaluate.metrics``.
+
+    ``metric.score(y_true, prediction) -> float`` and ``metric.per_output(y_true, prediction)
+    -> (m,)`` score a prediction against ``y_true (n, m)``.
     """
 
 

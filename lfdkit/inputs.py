@@ -9,28 +9,74 @@ works on, so that policies accept both plain ``(n, D)`` arrays and mappings::
 
 Columns follow the order of the variables; a categorical value is replaced
 by its index in the levels, exactly as the demonstrations' attributes are
-(:func:`lfdkit.data.demonstration.level_index`: a number matches the level
-written as it, ``0 -> "0"``); an SE(3) pose takes 6 columns (axis-angle in rad,
-then translation), read from the channels ``<name>_rx, <name>_ry, <name>_rz,
-<name>_x, <name>_y, <name>_z`` of the demonstrations. Numerics only.
+(:func:`level_index`: a number matches the level written as it, ``0 -> "0"``);
+an SE(3) pose takes 6 columns (axis-angle in rad, then translation), read from
+the channels ``<name>_rx, <name>_ry, <name>_rz, <name>_x, <name>_y, <name>_z``
+of the demonstrations.
+
+This is the one encoder of task inputs: learning, evaluation, adaptation, the
+plots and the kernel check all make design matrices through it —
+:meth:`InputSchema.design` from demonstrations, :meth:`InputSchema.encode`
+from values, :meth:`InputSchema.example` for a dry run, and
+:meth:`InputSchema.describe` back to ``name=value`` text
+(:meth:`lfdkit.data.demonstration.Dataset.design` builds a schema from column
+names and calls it). Numerics only.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from lfdkit.data.demonstration import level_index
 from lfdkit.errors import DataError
 
-if TYPE_CHECKING:  # pragma: no cover
-    from lfdkit.data.demonstration import Dataset
+
+class Demonstration(Protocol):
+    """What the encoder reads of a demonstration (:class:`lfdkit.data.demonstration.Demonstration`,
+    which imports this module, so it is described here rather than imported)."""
+
+    name: str
+    channels: Mapping[str, np.ndarray]
+    attrs: Mapping[str, Any]
+
+    def __len__(self) -> int: ...
+
+    def column(self, key: str, levels: Sequence[str] | None = None) -> np.ndarray: ...
+
+
+Dataset = Sequence[Demonstration]  #: a sequence of demonstrations (a :class:`~lfdkit.data.demonstration.Dataset`)
 
 SE3_SUFFIXES: tuple[str, ...] = ("_rx", "_ry", "_rz", "_x", "_y", "_z")
+
+
+def level_index(value: object, levels: Sequence[str]) -> int | None:
+    """Index of ``value`` in the categorical ``levels``, or None when it matches none of them.
+
+    A string matches itself; a number matches the level written as it: an int by ``str``
+    (``2 -> "2"``), a float by ``repr`` (``0.5 -> "0.5"``) or, when integral, like an int
+    (``2.0 -> "2"`` or ``"2.0"``). Booleans match nothing. Numpy scalars count as Python ones.
+    """
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, str):
+        forms = [value]
+    elif isinstance(value, bool):
+        return None
+    elif isinstance(value, int):
+        forms = [str(value)]
+    elif isinstance(value, float):
+        forms = ([str(int(value))] if value.is_integer() else []) + [repr(value)]
+    else:
+        return None
+    levels = list(levels)
+    for form in forms:
+        if form in levels:
+            return levels.index(form)
+    return None
 
 
 class InputError(DataError, ValueError):
@@ -126,11 +172,90 @@ class InputSchema:
         return {v.name: list(v.levels) for v in self.variables if v.levels}
 
     def design(self, data: Dataset, outputs: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-        """``X (N, D)``, ``Y (N, m)`` of ``data`` for these inputs (:meth:`Dataset.design`):
-        categorical attrs mapped through their levels, integer inputs checked to be integers
-        (a :class:`DataError` naming the demonstration and the input otherwise)."""
-        integers = [v.name for v in self.variables if v.type == "integer"]
-        return data.design(self.column_names(), outputs, levels=self.levels(), integers=integers)
+        """``X (N, D)``, ``Y (N, m)`` of ``data`` (rows demonstration by demonstration, as
+        :meth:`Dataset.groups`): inputs by :meth:`encode_demonstration`, outputs the named
+        channels (``t``, ``phase`` or numeric attrs also work). float64."""
+        demos = list(data)
+        if not demos:
+            raise DataError("design: the dataset is empty")
+        X = np.concatenate([self.encode_demonstration(d) for d in demos]) if self.variables \
+            else np.zeros((sum(len(d) for d in demos), 0))
+        Y = np.column_stack([np.concatenate([_numeric(d, o, "output") for d in demos]) for o in outputs]) \
+            if len(outputs) else np.zeros((len(X), 0))
+        return X, Y
+
+    def encode_demonstration(self, demo: Demonstration) -> np.ndarray:
+        """``(T, D)`` float64 design rows of one demonstration, one column per design column:
+
+        - a real input: a channel, ``t``, ``phase`` or a numeric attr (repeated on every sample);
+          a text attr is a :class:`DataError` (declare the input categorical);
+        - an integer input: the same, every value a whole number;
+        - a categorical input: an attr mapped to its index in the levels (:func:`level_index`),
+          or a channel of level codes ``0 .. m-1``;
+        - an SE(3) input: the six channels ``<name>_rx, _ry, _rz, _x, _y, _z``.
+
+        Every problem is a :class:`DataError` naming the demonstration and the input."""
+        cols: list[np.ndarray] = []
+        for v in self.variables:
+            if v.type == "categorical":
+                cols.append(_categorical(demo, v))
+            elif v.type == "se3":
+                cols += [_numeric(demo, c, f"se3 input {v.name!r} channel") for c in v.columns]
+            else:
+                values = _numeric(demo, v.name, f"{v.type} input")
+                if v.type == "integer":
+                    _whole(demo, v.name, values)
+                cols.append(values)
+        return np.column_stack(cols) if cols else np.zeros((len(demo), 0))
+
+    def example(self, n: int | None = None) -> np.ndarray:
+        """``(n, D)`` valid, varied inputs for a dry run (the kernel check builds each kernel
+        on them): reals in ``[0.1, 0.9]``, integers ``1..3``, every level code of a categorical
+        input, small SE(3) poses (rad, m). ``n``: at least 3 and the largest number of levels."""
+        n = n or max([3] + [len(v.levels or ()) for v in self.variables if v.type == "categorical"])
+        i = np.arange(n, dtype=np.float64)
+        cols: list[np.ndarray] = []
+        for v in self.variables:
+            if v.type == "integer":
+                cols.append(1.0 + i % 3)
+            elif v.type == "categorical":
+                cols.append(i % max(len(v.levels or ()), 1))
+            elif v.type == "se3":
+                small = 0.1 * (1 + i % 3)
+                cols += [small, 0.5 * small, 0 * i, small, -small, 0 * i]
+            else:
+                cols.append(np.linspace(0.1, 0.9, n))
+        return np.column_stack(cols) if cols else np.zeros((n, 0))
+
+    def describe(self, row: Any, skip: Sequence[str] = ()) -> str:
+        """``"name=value, ..."`` of one encoded design row ``(D,)``, the inverse of the encoding
+        for reading: a categorical code as its level, an integer as a whole number, an SE(3)
+        pose as its six numbers; the variables named in ``skip`` left out."""
+        row = np.asarray(row, dtype=np.float64)
+        parts = []
+        for v, sl in zip(self.variables, self.slices().values()):
+            if v.name in skip:
+                continue
+            vals = row[sl]
+            if v.type == "categorical" and v.levels:
+                text = v.levels[int(round(float(vals[0])))]
+            elif v.type == "se3":
+                text = "(" + ", ".join(f"{float(a):.3g}" for a in vals) + ")"
+            elif v.type == "integer":
+                text = str(int(round(float(vals[0]))))
+            else:
+                text = f"{float(vals[0]):.4g}"
+            parts.append(f"{v.name}={text}")
+        return ", ".join(parts)
+
+    @classmethod
+    def of_columns(cls, names: Sequence[str], levels: Mapping[str, Sequence[str]] | None = None,
+                   integers: Collection[str] = ()) -> InputSchema:
+        """A schema with one column per name (:meth:`Dataset.design`): categorical where
+        ``levels`` lists the name, integer where ``integers`` does, else real."""
+        levels = levels or {}
+        return cls([Variable(n, "categorical", tuple(levels[n])) if n in levels
+                    else Variable(n, "integer" if n in integers else "real") for n in names])
 
     def encode(self, X: Any) -> np.ndarray:
         """``(n, D)`` float64 design matrix from an array or a mapping name -> values.
@@ -236,6 +361,43 @@ class InputSchema:
     def from_json(cls, items: Sequence[Mapping[str, Any]]) -> InputSchema:
         return cls([Variable(d["name"], d.get("type", "real"), tuple(d["levels"]) if d.get("levels") else None)
                     for d in items])
+
+
+def _numeric(demo: Demonstration, key: str, what: str) -> np.ndarray:
+    """``(T,)`` values of ``key`` in ``demo`` (:meth:`Demonstration.column`) for a numeric
+    column; a text attr is a :class:`DataError` saying so (it used to be given codes from the
+    dataset at hand, which differ between a training and a test set)."""
+    value = demo.attrs.get(key) if key not in demo.channels and key not in ("t", "phase") else None
+    if isinstance(value, str):
+        raise DataError(f"demonstration {demo.name!r}: {what} {key!r} is a number, but its attr is the "
+                        f"text {value!r}; declare the input categorical with its levels")
+    return np.asarray(demo.column(key), dtype=np.float64)
+
+
+def _whole(demo: Demonstration, key: str, values: np.ndarray) -> None:
+    """Raise :class:`DataError` unless every value of the integer input ``key`` is integral."""
+    bad = np.flatnonzero(values != np.round(values))
+    if not bad.size:
+        return
+    i = int(bad[0])
+    where = (f"attr value {demo.attrs[key]!r}" if key in demo.attrs
+             else f"value {float(values[i])!r} at sample {i}")
+    raise DataError(f"demonstration {demo.name!r}: integer input {key!r} has the non-integer {where}")
+
+
+def _categorical(demo: Demonstration, v: Variable) -> np.ndarray:
+    """``(T,)`` level codes of the categorical input ``v`` in ``demo``: its attr mapped through
+    the levels, or a channel that already holds codes ``0 .. m-1``."""
+    levels = list(v.levels or ())
+    if v.name in demo.attrs and v.name not in demo.channels:
+        return np.asarray(demo.column(v.name, levels), dtype=np.float64)
+    values = np.asarray(demo.column(v.name), dtype=np.float64)
+    bad = np.flatnonzero((values != np.round(values)) | (values < 0) | (values >= len(levels)))
+    if bad.size:
+        i = int(bad[0])
+        raise DataError(f"demonstration {demo.name!r}: categorical input {v.name!r} is read from a channel "
+                        f"of level codes 0..{len(levels) - 1} ({levels}), got {float(values[i])!r} at sample {i}")
+    return values
 
 
 def _few(values: np.ndarray, k: int = 5) -> str:

@@ -24,7 +24,8 @@ theta in rad) the aggregate mixes them, which :func:`aggregate_unit` says; :func
 gives the unit of a metric of one output (``rmse``: the output's unit, ``mse``/``mspe``: its
 square, ``r2``/``coverage95``: ``1``, ``nlpd``: nats of a density per output unit).
 
-:data:`METRICS` maps these names to the functions (the ``evaluate.metrics`` list of a task);
+:data:`METRICS` maps these names to the functions (registered as the built-in ``metric``
+components by :mod:`lfdkit.builtins.metrics`, which a task's ``evaluate.metrics`` names);
 :data:`PER_OUTPUT` gives the ``(m,)`` versions, and :func:`mspe_pointwise` the ``(n,)`` MSPE
 along a trajectory. For a Student-t predictive (variance ``var``, degrees of freedom ``dof``)
 :func:`nlpd_student_t` and :func:`coverage95_student_t` take ``dof`` as a fourth argument.
@@ -262,31 +263,42 @@ _UNIT_OF: dict[str, str] = {"rmse": "{u}", "mse": "{u}^2", "mspe": "{u}^2", "r2"
                             "coverage95": "1", "nlpd": "nats (density per {u})"}
 
 
-def metric_unit(name: str, unit: str | None) -> str | None:
-    """Unit of metric ``name`` of one output whose unit is ``unit`` (None: unknown); None for a
-    metric whose unit is not known here."""
-    pattern = _UNIT_OF.get(name)
+def unit_of(pattern: str | None, unit: str | None) -> str | None:
+    """Unit of a metric whose unit pattern is ``pattern`` (``"{u}^2"``: ``{u}`` the output's unit;
+    :attr:`lfdkit.contracts.Metric.unit`) for one output whose unit is ``unit`` (None: unknown)."""
     if pattern is None:
         return None
     if "{u}" in pattern and not unit:
         return None
-    return pattern.format(u=unit)
+    return pattern.replace("{u}", str(unit))
 
 
-def aggregate_unit(name: str, units: dict[str, str | None]) -> str | None:
-    """Unit of the aggregate of metric ``name`` over outputs with ``units`` (output -> unit).
+def metric_unit(name: str, unit: str | None) -> str | None:
+    """Unit of the built-in metric ``name`` of one output whose unit is ``unit`` (None: unknown);
+    None for a metric whose unit is not known here."""
+    return unit_of(_UNIT_OF.get(name), unit)
+
+
+def aggregate_unit_of(pattern: str | None, units: dict[str, str | None]) -> str | None:
+    """Unit of the aggregate over outputs with ``units`` (output -> unit) of a metric whose unit
+    pattern is ``pattern`` (:func:`unit_of`).
 
     The unit itself when every output shares it (or the metric is dimensionless); otherwise
     ``"mixed: ..."`` listing each output's unit: such an aggregate averages quantities in
     different units and is not a physical quantity (read the per-output values).
     """
-    per = {out: metric_unit(name, u) for out, u in units.items()}
+    per = {out: unit_of(pattern, u) for out, u in units.items()}
     distinct = set(per.values())
     if len(distinct) == 1:
         only = distinct.pop()
         return only if only is not None else "unknown (the outputs have no units)"
     listed = ", ".join(f"{out}: {u or 'unknown'}" for out, u in per.items())
     return f"mixed: {listed} (mean over outputs of different units)"
+
+
+def aggregate_unit(name: str, units: dict[str, str | None]) -> str | None:
+    """:func:`aggregate_unit_of` for the built-in metric ``name``."""
+    return aggregate_unit_of(_UNIT_OF.get(name), units)
 
 
 def evaluate(names: Iterable[str], y_true: np.ndarray, mean: np.ndarray,
@@ -300,7 +312,7 @@ def evaluate(names: Iterable[str], y_true: np.ndarray, mean: np.ndarray,
     return out
 
 
-__all__ = ["METRICS", "PER_OUTPUT", "Metric", "Z95", "aggregate_unit", "coverage", "coverage95",
+__all__ = ["METRICS", "PER_OUTPUT", "Metric", "Z95", "aggregate_unit", "aggregate_unit_of", "unit_of", "coverage", "coverage95",
            "coverage95_per_output", "coverage_per_output", "evaluate", "mse", "mspe",
            "metric_unit", "mspe_per_output", "mspe_pointwise", "nlpd", "nlpd_per_output", "nlpd_pointwise",
            "coverage95_student_t", "nlpd_student_t", "nlpd_student_t_pointwise",

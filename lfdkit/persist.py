@@ -18,7 +18,7 @@ saved by a newer lfdkit loads with a warning; an unknown ``format`` is refused.
 
 An adapted policy (via-points, products; :mod:`lfdkit.adaptation`) is saved by
 :func:`write_adapted`: ``policy.json`` holds ``adapted`` (its ``type`` and settings, dispatched
-on by :func:`load_policy` through :data:`ADAPTED_TYPES`) and ``parts``, the sub-folders holding
+on by :func:`load_policy` through the registered adaptation's spec, ``AdaptationSpec.restore``) and ``parts``, the sub-folders holding
 the wrapped policies in this same format (recursively); ``arrays.npz`` the adaptation's arrays.
 
 A policy with typed inputs (an ``input_schema``, :class:`lfdkit.inputs.InputSchema`) also
@@ -326,20 +326,29 @@ def save_policy(policy: Any, directory: str | Path) -> Path:
     return Path(directory)
 
 
-#: Adapted policies (``policy.json`` with ``adapted: {type: ...}``): type -> "module:Class"; the
-#: class has ``from_saved(spec, arrays, parts)`` (``parts``: the loaded wrapped policies, in order).
-ADAPTED_TYPES = {
-    "via_points": "lfdkit.adaptation.via_points:ViaPointPolicy",
-    "product": "lfdkit.adaptation.product:ProductPolicy",
-}
+def _adapted_types() -> list[str]:
+    """The registered adaptation types that can restore the policies they make: an adapted
+    policy (``policy.json`` with ``adapted: {type: ...}``) is reloaded by its adaptation's spec,
+    ``AdaptationSpec.restore(saved, arrays, parts)`` (:class:`lfdkit.spec.kinds.AdaptationSpec`)."""
+    from lfdkit.registry import get_registry
+    from lfdkit.spec.kinds import AdaptationSpec
+
+    return sorted(name for name, e in get_registry().entries["adaptation"].items()
+                  if issubclass(e.spec_class, AdaptationSpec))
 
 
 def _check_adapted(path: Path, meta: Mapping[str, Any]) -> None:
-    """``adapted`` is ``{type: one of ADAPTED_TYPES, ...}``; ``parts`` a non-empty list of
+    """``adapted`` is ``{type: a registered adaptation type, ...}``; ``parts`` a non-empty list of
     sub-folder names (relative, inside the folder)."""
     spec = meta.get("adapted")
-    if not isinstance(spec, dict) or spec.get("type") not in ADAPTED_TYPES:
-        raise DataError(f"{path}: 'adapted' must be an object with 'type' one of {sorted(ADAPTED_TYPES)}, "
+    if not isinstance(spec, dict) or spec.get("type") not in _adapted_types():
+        from lfdkit.registry import get_registry
+
+        clash = (get_registry().conflict_message("adaptation", spec.get("type"))
+                 if isinstance(spec, dict) else None)
+        if clash is not None:
+            raise DataError(f"{path}: 'adapted': {clash}")
+        raise DataError(f"{path}: 'adapted' must be an object with 'type' one of {_adapted_types()}, "
                         f"got {json.dumps(spec)[:60]}")
     parts = meta.get("parts")
     if (not isinstance(parts, list) or not parts
@@ -356,30 +365,32 @@ def write_adapted(directory: str | Path, spec: dict[str, Any], arrays: dict[str,
     :func:`save_policy` (recursively, in the format of this module) into ``directory/NAME``, then
     ``policy.json`` with ``adapted`` (``spec``, with its ``type``) and ``parts``, and ``arrays``."""
     d = Path(directory)
-    for name, policy in parts.items():
-        if not hasattr(policy, "save"):
-            raise LfdkitError(f"cannot save the adapted policy: its wrapped policy {name!r} "
-                              f"({type(policy).__name__}) has no save()")
+    for name, policy in parts.items():  # each a lfdkit.contracts.Policy: it saves
         save_policy(policy, d / name)
     return write_policy(d, {"adapted": spec, "parts": list(parts)}, arrays)
 
 
 def _load_adapted(directory: Path, meta: SavedEntries, arrays: SavedEntries) -> Any:
-    import importlib
+    """Load the wrapped policies and restore the adapted one through its adaptation's spec
+    (``AdaptationSpec.restore``), attributed to that adaptation (:mod:`lfdkit.attribution`)."""
+    from lfdkit.attribution import component_errors
+    from lfdkit.registry import get_registry
 
     spec = SavedEntries(meta["adapted"], meta.source, "adapted: ", "entry")
     parts = [load_policy(directory / name) for name in meta["parts"]]
-    module, cls = ADAPTED_TYPES[spec["type"]].split(":")
+    adaptation = get_registry().get("adaptation", spec["type"]).spec_class  # an AdaptationSpec (checked)
     where = directory / META_FILE
-    try:
-        return getattr(importlib.import_module(module), cls).from_saved(spec, arrays, parts)
-    except DataError as exc:
-        if str(exc).startswith(str(directory)):
-            raise
-        raise DataError(f"{where}: cannot restore the saved {spec['type']!r} adaptation: {_one_line(exc)}") from None
-    except (LfdkitError, KeyError, IndexError, TypeError, ValueError) as exc:
-        raise DataError(f"{where}: cannot restore the saved {spec['type']!r} adaptation from it and "
-                        f"{ARRAYS_FILE}: {_one_line(exc)}") from None
+    with component_errors("load", "adaptation", spec["type"]):
+        try:
+            return adaptation.restore(spec, arrays, parts)
+        except DataError as exc:
+            if str(exc).startswith(str(directory)):
+                raise
+            raise DataError(f"{where}: cannot restore the saved {spec['type']!r} adaptation: "
+                            f"{_one_line(exc)}") from None
+        except (LfdkitError, KeyError, IndexError, TypeError, ValueError) as exc:  # bad saved data
+            raise DataError(f"{where}: cannot restore the saved {spec['type']!r} adaptation from it and "
+                            f"{ARRAYS_FILE}: {_one_line(exc)}") from None
 
 
 def _one_line(exc: BaseException) -> str:
@@ -405,23 +416,43 @@ def load_policy(directory: str | Path) -> Any:
     if "adapted" in meta:
         policy = _load_adapted(Path(directory), meta, arrays)
         return _with_schema(policy, directory)
-    try:
-        policy = lfdkit.build("policy", dict(meta["policy"]))
-    except (LfdkitError, ValueError, TypeError, KeyError, IndexError, RuntimeError) as exc:
-        # a tampered mapping: a SpecError, or a component's own check (e.g. a value out of bounds)
-        raise DataError(f"{where}: policy: {_one_line(exc)}") from None
-    try:
-        policy.load_state(_for_load_state(meta), arrays, lambda spec: lfdkit.build("kernel", spec))
-    except DataError as exc:
-        if str(exc).startswith(str(Path(directory))):
-            raise
-        raise DataError(f"{where}: cannot restore the saved policy: {_one_line(exc)}") from None
-    except (LfdkitError, KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
-        # whatever check_saved_state cannot see (e.g. a kernel spec the build refuses)
-        detail = f"missing entry {exc}" if type(exc) is KeyError else _one_line(exc)
-        raise DataError(f"{where}: cannot restore the saved {meta['policy'].get('type')!r} policy "
-                        f"from it and {ARRAYS_FILE}: {detail}") from None
+    from lfdkit.attribution import component_errors
+
+    name = str(meta["policy"].get("type"))
+    with component_errors("load", "policy", name):  # what else escapes is the policy's (or kernel's) bug
+        try:
+            policy = lfdkit.build("policy", dict(meta["policy"]))
+        except (LfdkitError, ValueError, TypeError, KeyError, IndexError, RuntimeError) as exc:
+            # a tampered mapping: a SpecError, or a component's own check (e.g. a value out of bounds)
+            raise DataError(f"{where}: policy: {_one_line(exc)}") from None
+        try:
+            policy.load_state(_for_load_state(meta), arrays, lambda spec: lfdkit.build("kernel", spec))
+        except DataError as exc:
+            if str(exc).startswith(str(Path(directory))):
+                raise
+            raise DataError(f"{where}: cannot restore the saved policy: {_one_line(exc)}") from None
+        except (LfdkitError, KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
+            # whatever check_saved_state cannot see (e.g. a kernel spec the build refuses)
+            detail = f"missing entry {exc}" if type(exc) is KeyError else _one_line(exc)
+            raise DataError(f"{where}: cannot restore the saved {name!r} policy "
+                            f"from it and {ARRAYS_FILE}: {detail}") from None
     return _with_schema(policy, directory)
+
+
+def saved_component(directory: str | Path) -> tuple[str, str]:
+    """(kind, type name) of the component whose code a policy loaded from ``directory`` runs (for
+    attributing its errors, :mod:`lfdkit.attribution`): ``("adaptation", type)`` for an adapted
+    policy, ``("policy", type)`` otherwise; ``("policy", "?")`` when the file does not say."""
+    try:
+        meta = read_json(Path(directory) / META_FILE, "a saved policy's policy.json")
+    except (OSError, ValueError, LfdkitError):
+        return ("policy", "?")
+    adapted, spec = meta.get("adapted"), meta.get("policy")
+    if isinstance(adapted, dict) and isinstance(adapted.get("type"), str):
+        return ("adaptation", adapted["type"])
+    if isinstance(spec, dict) and isinstance(spec.get("type"), str):
+        return ("policy", spec["type"])
+    return ("policy", "?")
 
 
 def _with_schema(policy: Any, directory: str | Path) -> Any:

@@ -5,6 +5,13 @@ ones; they only differ in being registered without an entry point, so that
 ``LFDKIT_DISABLE_PLUGIN_AUTOLOAD=1`` (which skips entry points) keeps them.
 ``LFDKIT_TRACE_HOOKS=1`` (or ``lfdkit --trace-hooks``) prints every hook
 call and its results on stderr.
+
+One plugin is switched off by name (compare pytest's ``-p no:NAME``) with
+``LFDKIT_DISABLE_PLUGINS=NAME[,NAME...]`` or ``lfdkit --disable-plugin NAME`` (repeatable): NAME is
+an entry-point name (the first column of ``lfdkit plugins``' module), a distribution name
+(``lfdkit-tiago``) or a built-in module (``lfdkit.builtins.commands``). A type name two packages
+register is left out of the registry with both recorded (:attr:`Registry.conflicts`): only a task
+that uses it fails, naming both.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ import pluggy
 
 from lfdkit import hookspecs
 from lfdkit.errors import PluginError
-from lfdkit.hookspecs import KINDS, hook_name
+from lfdkit.hookspecs import KINDS, OBJECT_KINDS, hook_name
 from lfdkit.registry import Entry, Registry
 
 #: Modules holding the built-in hook implementations.
@@ -32,10 +39,26 @@ BUILTIN_MODULES: tuple[str, ...] = (
     "lfdkit.builtins.aligners",
     "lfdkit.builtins.uncertainties",
     "lfdkit.builtins.adaptations",
+    "lfdkit.builtins.protocols",
+    "lfdkit.builtins.metrics",
     "lfdkit.builtins.commands",
 )
 
 ENTRY_POINT_GROUP = "lfdkit"
+
+#: names of plugins to leave out, comma-separated (``lfdkit --disable-plugin NAME`` sets it too)
+DISABLE_ENV = "LFDKIT_DISABLE_PLUGINS"
+
+
+def disabled_plugins() -> list[str]:
+    """The plugin names ``LFDKIT_DISABLE_PLUGINS`` lists (entry-point, distribution or built-in
+    module names), in order, without blanks."""
+    return [n.strip() for n in os.environ.get(DISABLE_ENV, "").split(",") if n.strip()]
+
+
+def _normal(name: str) -> str:
+    """A distribution name as compared (PEP 503: ``LfdKit_Tiago`` -> ``lfdkit-tiago``)."""
+    return "-".join(name.replace("_", "-").replace(".", "-").lower().split("-"))
 
 
 def _lfdkit_version() -> str:
@@ -51,7 +74,11 @@ def make_plugin_manager(autoload: bool | None = None, trace: bool | None = None)
     if trace if trace is not None else os.environ.get("LFDKIT_TRACE_HOOKS") == "1":
         pm.trace.root.setwriter(lambda s: sys.stderr.write(f"[lfdkit hooks] {s}"))
         pm.enable_tracing()
+    disabled = set(disabled_plugins())
     for modname in BUILTIN_MODULES:
+        if modname in disabled:
+            pm.set_blocked(modname)
+            continue
         try:
             module = importlib.import_module(modname)
         except ModuleNotFoundError as exc:
@@ -60,7 +87,7 @@ def make_plugin_manager(autoload: bool | None = None, trace: bool | None = None)
             raise
         pm.register(module, name=modname)
     if autoload if autoload is not None else os.environ.get("LFDKIT_DISABLE_PLUGIN_AUTOLOAD") != "1":
-        _load_entry_points(pm)
+        _load_entry_points(pm, disabled)
     try:
         pm.check_pending()
     except pluggy.PluginValidationError as exc:
@@ -72,20 +99,25 @@ def make_plugin_manager(autoload: bool | None = None, trace: bool | None = None)
 _DISTRIBUTIONS: dict[int, tuple[str, str]] = {}
 
 
-def _load_entry_points(pm: pluggy.PluginManager) -> None:
-    """Import and register every ``lfdkit`` entry point; a failure names the plugin and package."""
+def _load_entry_points(pm: pluggy.PluginManager, disabled: set[str] | None = None) -> None:
+    """Import and register every ``lfdkit`` entry point except the ``disabled`` ones (by entry-point
+    or distribution name; not imported at all); a failure names the plugin and package."""
+    off = {_normal(n) for n in disabled or ()} | set(disabled or ())
     for ep in md.entry_points(group=ENTRY_POINT_GROUP):
         if pm.get_plugin(ep.name) is not None or pm.is_blocked(ep.name):
             continue
         dist = ep.dist
+        if ep.name in off or (dist is not None and _normal(dist.metadata["name"]) in off):
+            pm.set_blocked(ep.name)
+            continue
         package = f"{dist.metadata['name']} {dist.version}" if dist is not None else "an unknown package"
         try:
             module = ep.load()
         except Exception as exc:  # a broken third-party plugin is a user-facing error
             raise PluginError(
                 f"the lfdkit plugin {ep.name!r} ({ep.value}) of {package} failed to import: "
-                f"{type(exc).__name__}: {exc}; fix or uninstall that package, or set "
-                f"LFDKIT_DISABLE_PLUGIN_AUTOLOAD=1"
+                f"{type(exc).__name__}: {exc}; fix or uninstall that package, or switch it off with "
+                f"lfdkit --disable-plugin {ep.name} (LFDKIT_DISABLE_PLUGINS={ep.name})"
             ) from exc
         pm.register(module, name=ep.name)
         if dist is not None:
@@ -104,7 +136,7 @@ def collect(pm: pluggy.PluginManager | None = None) -> Registry:
     """Call every registration hook of every plugin and fill a :class:`Registry`."""
     pm = pm or make_plugin_manager()
     providers = _providers(pm)
-    registry = Registry()
+    registry = Registry(disabled=disabled_plugins())
     for kind in KINDS:
         caller = getattr(pm.hook, hook_name(kind))
         for impl in caller.get_hookimpls():
@@ -117,7 +149,7 @@ def collect(pm: pluggy.PluginManager | None = None) -> Registry:
             except Exception as exc:  # a broken third-party hook is a user-facing error
                 raise PluginError(
                     f"{where}: {hook_name(kind)} failed: {type(exc).__name__}: {exc}; fix or uninstall "
-                    f"that package, or set LFDKIT_DISABLE_PLUGIN_AUTOLOAD=1"
+                    f"that package, or switch it off with lfdkit --disable-plugin {plugin_name}"
                 ) from exc
             for classes in results:
                 if classes is None:
@@ -126,6 +158,10 @@ def collect(pm: pluggy.PluginManager | None = None) -> Registry:
                     raise PluginError(f"{where}: {hook_name(kind)} returned {classes!r}, not a list of "
                                       "ComponentSpec subclasses")
                 for cls in classes:
+                    if kind in OBJECT_KINDS:
+                        name = _check_object(cls, kind, where)
+                        registry.add(Entry(kind, name, type(cls), plugin_name, package, version, component=cls))
+                        continue
                     _check_spec_class(cls, kind, where)
                     registry.add(Entry(kind, cls.type_name(), cls, plugin_name, package, version))
     _collect_commands(pm, providers, registry)
@@ -146,7 +182,8 @@ def _collect_commands(pm: pluggy.PluginManager, providers: dict[int, tuple[str, 
             result = impl.function()
         except Exception as exc:
             raise PluginError(f"{where}: lfdkit_register_commands failed: {type(exc).__name__}: {exc}; "
-                              "fix or uninstall that package, or set LFDKIT_DISABLE_PLUGIN_AUTOLOAD=1") from exc
+                              "fix or uninstall that package, or switch it off with "
+                              f"lfdkit --disable-plugin {impl.plugin_name}") from exc
         if not isinstance(result, (list, tuple)) or not all(isinstance(c, Command) for c in result):
             raise PluginError(f"{where}: lfdkit_register_commands returned {result!r}, not a list of "
                               "lfdkit.plugin.Command")
@@ -183,6 +220,23 @@ def _check_spec_class(cls: Any, kind: str, where: str) -> None:
         )
     if "type" not in cls.model_fields or cls.model_fields["type"].default in (None, ...):
         raise PluginError(f"{where}: {cls.__name__} needs a field type: Literal[...] = '<name>'")
+
+
+def _check_object(obj: Any, kind: str, where: str) -> str:
+    """The name of a registered protocol or metric object, checked against its contract
+    (:class:`lfdkit.contracts.EvaluationProtocol` / :class:`lfdkit.contracts.Metric`)."""
+    from lfdkit.contracts import EvaluationProtocol, Metric
+
+    contract = EvaluationProtocol if kind == "protocol" else Metric
+    if isinstance(obj, type) or not isinstance(obj, contract):
+        raise PluginError(f"{where}: {hook_name(kind)} returned {obj!r}, not an instance of a "
+                          f"lfdkit.plugin.{'Protocol' if kind == 'protocol' else 'Metric'} subclass")
+    name = obj.name
+    if not isinstance(name, str) or not name.isidentifier():
+        raise PluginError(f"{where}: {type(obj).__name__}.name must be a name such as 'my_{kind}', got {name!r}")
+    if kind == "protocol" and name == "none":
+        raise PluginError(f"{where}: the protocol name 'none' is reserved (no evaluation)")
+    return name
 
 
 def installed_distribution_version(name: str) -> str | None:

@@ -24,6 +24,10 @@ class Entry:
     plugin: str  #: pluggy plugin name (module)
     package: str  #: distribution that provides it
     version: str  #: version of that distribution
+    #: the registered object itself for the kinds a task file names by a bare string
+    #: (``protocol``, ``metric``: :class:`lfdkit.contracts.EvaluationProtocol` / ``Metric``);
+    #: None for spec-class kinds
+    component: Any = None
 
     @property
     def provider(self) -> str:
@@ -39,18 +43,43 @@ class Registry:
     commands: dict[tuple[str, ...], Any] = field(default_factory=dict)
     #: one line per command name claimed twice (those commands are left out)
     command_conflicts: list[str] = field(default_factory=list)
+    #: kind -> {type name -> every entry claiming it}: names registered by more than one
+    #: package. Such a name is left out of :attr:`entries` (no package wins): only a task that
+    #: uses it fails (:meth:`get`, :meth:`conflict_message`); ``lfdkit plugins`` lists them.
+    conflicts: dict[str, dict[str, list[Entry]]] = field(default_factory=dict)
+    #: plugins switched off by the user (``--disable-plugin`` / ``LFDKIT_DISABLE_PLUGINS``)
+    disabled: list[str] = field(default_factory=list)
 
     def add(self, entry: Entry) -> None:
-        """Register ``entry``; a name registered twice is a :class:`PluginError` naming both."""
+        """Register ``entry``. A name that another entry (another spec class or object) already
+        claims goes to :attr:`conflicts` with both, and is no longer registered."""
         if entry.kind not in self.entries:
             raise PluginError(f"{entry.provider}: unknown component kind {entry.kind!r}")
+        claimed = self.conflicts.setdefault(entry.kind, {})
+        if entry.name in claimed:
+            claimed[entry.name].append(entry)
+            return
         known = self.entries[entry.kind].get(entry.name)
-        if known is not None and known.spec_class is not entry.spec_class:
-            raise PluginError(
-                f"{entry.kind} type {entry.name!r} is registered twice: by {known.provider} "
-                f"and by {entry.provider}; uninstall one of the two packages"
-            )
+        if known is not None and not _same(known, entry):
+            claimed[entry.name] = [known, entry]
+            del self.entries[entry.kind][entry.name]
+            return
         self.entries[entry.kind][entry.name] = entry
+
+    def conflict_message(self, kind: str, name: Any) -> str | None:
+        """``kernel type 'x' is registered by pkg-a 1.0 (mod) and by pkg-b 2.0 (mod); ...``, or
+        None when ``name`` is not claimed twice."""
+        claimants = self.conflicts.get(kind, {}).get(name) if isinstance(name, str) else None
+        if not claimants:
+            return None
+        return (f"{kind} type {name!r} is registered by {' and by '.join(e.provider for e in claimants)}; "
+                "uninstall one of them, or switch one off with lfdkit --disable-plugin NAME "
+                "(or LFDKIT_DISABLE_PLUGINS=NAME)")
+
+    def conflict_lines(self) -> list[str]:
+        """One :meth:`conflict_message` per doubly claimed type name, kind by kind."""
+        return [msg for kind in self.conflicts for name in sorted(self.conflicts[kind])
+                if (msg := self.conflict_message(kind, name)) is not None]
 
     def names(self, kind: str) -> list[str]:
         return sorted(self.entries[kind])
@@ -65,10 +94,25 @@ class Registry:
         try:
             return self.entries[kind][name]
         except KeyError:
+            conflict = self.conflict_message(kind, name) if kind in self.entries else None
+            if conflict is not None:
+                raise SpecError([conflict]) from None
+            if kind not in self.entries:
+                raise SpecError([f"unknown component kind {kind!r}; kinds are {', '.join(KINDS)}"]) from None
             raise SpecError([unknown_type_message(kind, name, self.names(kind))]) from None
+
+    def component(self, kind: str, name: str) -> Any:
+        """The registered object of a bare-name kind (``protocol``, ``metric``); a
+        :class:`SpecError` as :meth:`get` for an unknown or doubly claimed name."""
+        return self.get(kind, name).component
 
     def all(self) -> list[Entry]:
         return [self.entries[k][n] for k in KINDS for n in self.names(k)]
+
+
+def _same(a: Entry, b: Entry) -> bool:
+    """Whether two entries are one registration seen twice (the same class or object)."""
+    return a.spec_class is b.spec_class and a.component is b.component
 
 
 def unknown_type_message(kind: str, name: Any, installed: list[str]) -> str:

@@ -14,6 +14,14 @@ from lfdkit.policies.gp import Prediction
 class AdaptedPolicy:
     """Base of the policies the adaptation operators return (never refitted)."""
 
+    #: the adapted predictive has a variance (lfdkit.contracts.Policy); every operator here
+    #: combines Gaussian predictives
+    predicts_variance = True
+    #: adapted policies are conditioned again by the via-point operator
+    native_via_points = False
+    #: typed inputs: those of the policy adapted (set by each operator)
+    input_schema: Any = None
+
     @property
     def is_fitted(self) -> bool:
         return True

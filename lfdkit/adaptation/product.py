@@ -40,8 +40,9 @@ class PolicyProduct:
     def __init__(self, joint: bool = False):
         self.joint = bool(joint)
 
-    def apply(self, policy: Any, *others: Any) -> "ProductPolicy":
-        """A new policy combining ``policy`` and ``others`` (deep copies; none is modified)."""
+    def apply(self, policy: Any, *others: Any, context: Any = None) -> "ProductPolicy":
+        """A new policy combining ``policy`` and ``others`` (deep copies; none is modified);
+        ``context`` (the run's, as every adaptation takes it) is not used."""
         policies = [policy, *others]
         if len(policies) == 1 and isinstance(policy, (list, tuple)):
             policies = list(policy)

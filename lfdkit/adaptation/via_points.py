@@ -244,8 +244,9 @@ class ViaPoints:
         variance = self._variance_given if self._profile is None else 1e-6
         return ViaPoints(X, self.outputs, variance=variance, profile=self._profile, correlation=self.correlation)
 
-    def apply(self, policy: Any) -> "ViaPointPolicy":
-        """A new policy: ``policy`` (deep-copied, untouched) times the via-point constraint.
+    def apply(self, policy: Any, context: Any = None) -> "ViaPointPolicy":
+        """A new policy: ``policy`` (deep-copied, untouched) times the via-point constraint
+        (``context``, the run's as every adaptation takes it, is not used).
 
         Raises:
             DataError: the via-points' inputs or outputs are not as wide as the (fitted)
@@ -253,10 +254,21 @@ class ViaPoints:
         """
         return self.apply_to(copy.deepcopy(policy))
 
-    def apply_to(self, policy: Any) -> "ViaPointPolicy":
-        """Like :meth:`apply`, but wrapping ``policy`` itself (no copy)."""
-        via = self.encoded(getattr(policy, "input_schema", None))
+    def apply_to(self, policy: Any) -> Any:
+        """Like :meth:`apply`, but wrapping ``policy`` itself (no copy).
+
+        A policy that declares ``native_via_points = True`` (a movement primitive with its own
+        via-point rule: ProMP conditioning, KMP's extended reference; :class:`lfdkit.contracts.Policy`)
+        is asked for the adapted policy itself, ``policy.with_via_points(inputs, outputs,
+        variance)``, with white (independent) via-points; a correlation between them is refused."""
+        via = self.encoded(policy.input_schema)
         via.check_widths(policy)
+        if policy.native_via_points:
+            if not isinstance(via.correlation, WhiteCorrelation):
+                raise DataError(f"via-points: a {type(policy).__name__} conditions on independent via-points; "
+                                "its own rule takes no correlation between them (leave 'correlation' out)")
+            assert via.inputs is not None and via.variance is not None
+            return policy.with_via_points(via.inputs, via.outputs, via.variance)
         return ViaPointPolicy(policy, via)
 
     def check_widths(self, policy: Any) -> None:

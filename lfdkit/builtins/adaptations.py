@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from lfdkit import hookimpl
 from lfdkit.builtins.uncertainties import Correlation, WhiteCorrelationSpec
 from lfdkit.spec.base import ComponentSpec
+from lfdkit.spec.kinds import AdaptationSpec
 from lfdkit.spec.types import FiniteFloat, PositiveFloat
 
 
@@ -77,7 +78,7 @@ class VarianceProfileSpec(BaseModel):
         return self
 
 
-class ViaPointsSpec(ComponentSpec):
+class ViaPointsSpec(AdaptationSpec):
     """Via-point constraints (thesis 6.4.1, 6.77-6.90): the policy times N(y_v, Sigma_v), no refit.
 
     Fields:
@@ -145,6 +146,13 @@ class ViaPointsSpec(ComponentSpec):
         one-sample spike instead of moving the policy (:func:`lfdkit.adaptation.via_points.spike_reasons`)."""
         return [((), msg) for msg in spike_reasons(task.policy, task.adapt[:position])]
 
+    @classmethod
+    def restore(cls, saved: Any, arrays: Any, parts: list[Any]) -> Any:
+        """The saved via-point policy (:meth:`lfdkit.adaptation.via_points.ViaPointPolicy.from_saved`)."""
+        from lfdkit.adaptation.via_points import ViaPointPolicy
+
+        return ViaPointPolicy.from_saved(saved, arrays, parts)
+
     def build(self) -> Any:
         from lfdkit.adaptation.via_points import ViaPoints
         from lfdkit.uncertainty.correlation import SECorrelation, WhiteCorrelation
@@ -163,7 +171,7 @@ class ViaPointsSpec(ComponentSpec):
         return ViaPoints(X, Y, variance=V, profile=profile, correlation=corr)
 
 
-class ProductSpec(ComponentSpec):
+class ProductSpec(AdaptationSpec):
     """Combination of policies (thesis 6.4.2, 6.91-6.96): precision-weighted product.
 
     Fields:
@@ -182,6 +190,13 @@ class ProductSpec(ComponentSpec):
     with_policies: list[str] = Field(
         default_factory=list, description="saved policy folders (relative to the task file) to combine with"
     )
+
+    @classmethod
+    def restore(cls, saved: Any, arrays: Any, parts: list[Any]) -> Any:
+        """The saved product (:meth:`lfdkit.adaptation.product.ProductPolicy.from_saved`)."""
+        from lfdkit.adaptation.product import ProductPolicy
+
+        return ProductPolicy.from_saved(saved, arrays, parts)
 
     def build(self) -> Any:
         from lfdkit.adaptation.product import PolicyProduct

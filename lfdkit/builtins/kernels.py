@@ -7,113 +7,30 @@ Every kernel mapping accepts, besides its hyperparameters:
 - ``bounds``: name -> ``[lower, upper]`` on the positive value (default ``[1e-5, 1e5]``);
 - ``priors``: name -> ``{type: lognormal|gamma|halfnormal, ...}`` (see :mod:`lfdkit.gp.priors`).
 
-``kernel.to_spec()`` of any built kernel is such a mapping, with the current values.
+``kernel.to_spec()`` of any built kernel is such a mapping, with the current values. The spec
+bases (:class:`~lfdkit.spec.kernel.KernelSpec`, :class:`~lfdkit.spec.kernel.KernelSpecBase`) and
+the prior specs live in :mod:`lfdkit.spec.kernel` (plugins import them from :mod:`lfdkit.plugin`).
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator
 
 from lfdkit import hookimpl
-from lfdkit.spec.base import Component, ComponentSpec
-from lfdkit.spec.types import FiniteFloat, NonNegativeFloat, PositiveFloat
-
-Lengthscale = PositiveFloat | list[PositiveFloat]
-
-
-class _Prior(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-
-class LogNormalPriorSpec(_Prior):
-    """Prior on a positive hyperparameter: log(value) ~ N(loc, scale^2)."""
-
-    type: Literal["lognormal"]
-    loc: FiniteFloat = 0.0
-    scale: PositiveFloat = 1.0
-
-
-class GammaPriorSpec(_Prior):
-    """Prior on a positive hyperparameter: Gamma(concentration, rate), mean concentration / rate."""
-
-    type: Literal["gamma"]
-    concentration: PositiveFloat = 2.0
-    rate: PositiveFloat = 1.0
-
-
-class HalfNormalPriorSpec(_Prior):
-    """Prior on a positive hyperparameter: |N(0, scale^2)|."""
-
-    type: Literal["halfnormal"]
-    scale: PositiveFloat = 1.0
-
-
-def _not_empty(active_dims: list[int] | None) -> list[int] | None:
-    """``active_dims`` checked to name at least one column (``[]`` would let a kernel see nothing)."""
-    if active_dims is not None and not active_dims:
-        raise ValueError("active_dims is empty: list at least one input column, or leave active_dims out "
-                         "for all columns")
-    return active_dims
-
-
-PriorSpec = Annotated[LogNormalPriorSpec | GammaPriorSpec | HalfNormalPriorSpec, Field(discriminator="type")]
-
-
-class KernelSpec(ComponentSpec):
-    """Base of kernel specs with the common keys of every kernel mapping: ``active_dims``,
-    ``fixed``, ``bounds``, ``priors``, ``transform`` (checked against ``hyperparameters``).
-
-    Plugin kernels subclass it too, list their hyperparameter names in ``hyperparameters`` and
-    pass ``**self.common_kwargs()`` to their :class:`~lfdkit.gp.kernels.base.Kernel` subclass.
-    """
-
-    kind: ClassVar[str] = "kernel"
-    #: names of the hyperparameters (for ``fixed`` / ``bounds`` validation)
-    hyperparameters: ClassVar[tuple[str, ...]] = ()
-
-    active_dims: list[int] | None = Field(None, description="input columns this kernel sees (default: all)")
-    fixed: list[str] = Field(default_factory=list, description="hyperparameters that are not optimised")
-    bounds: dict[str, tuple[PositiveFloat, PositiveFloat]] = Field(
-        default_factory=dict, description="hyperparameter -> [lower, upper] bounds (default [1e-5, 1e5])"
-    )
-    priors: dict[str, PriorSpec] = Field(
-        default_factory=dict,
-        description="hyperparameter -> prior {type: lognormal (loc, scale) | gamma (concentration, rate) | "
-        "halfnormal (scale)}; the fit then maximises LML + log prior",
-    )
-
-    transform: Literal["exp", "softplus"] = Field(
-        "exp", description="positivity transform the optimiser works through: exp (log space) or softplus")
-
-    @model_validator(mode="after")
-    def _check_names(self) -> "KernelSpec":
-        known = set(self.hyperparameters)
-        for name in list(self.fixed) + list(self.bounds) + list(self.priors):
-            if name not in known:
-                raise ValueError(f"unknown hyperparameter {name!r}; this kernel has {', '.join(sorted(known)) or 'none'}")
-        for name, (lo, hi) in self.bounds.items():
-            if not lo < hi:
-                raise ValueError(f"bounds of {name!r}: lower {lo} must be below upper {hi}")
-        if self.active_dims is not None and any(i < 0 for i in self.active_dims):
-            raise ValueError("active_dims must be column indices >= 0")
-        return self
-
-    @field_validator("active_dims")
-    @classmethod
-    def _active_dims_not_empty(cls, value: list[int] | None) -> list[int] | None:
-        return _not_empty(value)
-
-    def common_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`~lfdkit.gp.kernels.base.Kernel` from the common keys."""
-        from lfdkit.gp.priors import prior_from_spec
-
-        priors = {n: prior_from_spec(p.model_dump()) for n, p in self.priors.items()}
-        return {"active_dims": self.active_dims, "fixed": self.fixed, "bounds": self.bounds, "priors": priors,
-                "transform": self.transform}
-
-    _common = common_kwargs
+from lfdkit.spec.base import Component
+from lfdkit.spec.kernel import (  # noqa: F401  (re-exported: older code imports the bases from here)
+    GammaPriorSpec,
+    HalfNormalPriorSpec,
+    KernelSpec,
+    KernelSpecBase,
+    Lengthscale,
+    LogNormalPriorSpec,
+    PriorSpec,
+    not_empty_active_dims,
+)
+from lfdkit.spec.types import NonNegativeFloat, PositiveFloat
 
 
 class SESpec(KernelSpec):
@@ -216,8 +133,7 @@ class ConstantSpec(KernelSpec):
         return Constant(variance=self.variance, **self._common())
 
 
-class _CombinationSpec(ComponentSpec):
-    kind: ClassVar[str] = "kernel"
+class _CombinationSpec(KernelSpecBase):
     #: example mapping for the kernel contract tests (``lfdkit.testing.kernels``)
     contract_example: ClassVar[dict[str, Any]] = {}
     kernels: list[Component("kernel")] = Field(min_length=1, description="the kernels combined")  # type: ignore[valid-type]
@@ -226,7 +142,7 @@ class _CombinationSpec(ComponentSpec):
     @field_validator("active_dims")
     @classmethod
     def _active_dims_not_empty(cls, value: list[int] | None) -> list[int] | None:
-        return _not_empty(value)
+        return not_empty_active_dims(value)
 
 
 class SumSpec(_CombinationSpec):

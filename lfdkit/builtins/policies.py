@@ -100,6 +100,45 @@ class GPPolicySpec(ComponentSpec):
         return policy if self.uncertainty is None else self.uncertainty.build().make_policy(policy)
 
 
+class SparseGPPolicySpec(ComponentSpec):
+    """Sparse (inducing-point) GP policy for many unique inputs, one per output (Titsias' collapsed
+    bound; docs/sparse.md)."""
+
+    kind: ClassVar[str] = "policy"
+    type: Literal["sparse_gp"] = "sparse_gp"
+    kernel: Component("kernel") = Field(description="covariance function (no White term)")  # type: ignore[valid-type]
+    noise: PositiveFloat = Field(0.01, description="observation noise variance (in normalised units if normalize_y)")
+    inducing: PositiveInt = Field(256, le=10_000, description="inducing inputs per output (chosen by greedy variance)")
+    learn_inducing: bool = Field(True, description="optimise the inducing inputs (not in integer or categorical "
+                                                   "columns) with the hyperparameters")
+    optimize_rows: NonNegativeInt = Field(5000, description="hyperparameters are fitted on a seeded random subset of "
+                                                            "this many rows (0: all); the posterior uses every row")
+    optimize: bool = Field(True, description="fit hyperparameters (and inducing inputs) by maximising the collapsed "
+                                             "variational bound")
+    normalize_y: NormalizeY = True
+    noise_fixed: bool = Field(False, description="keep the noise variance at its given value")
+    noise_bounds: tuple[PositiveFloat, PositiveFloat] = Field(
+        (1e-5, 1e5), description="[lower, upper] bounds of the noise variance while optimising"
+    )
+    maxiter: PositiveInt = Field(100, le=MAX_ITER, description="L-BFGS-B iterations (one start)")
+    seed: Seed = Field(0, description="seed of the optimisation subset and of the greedy-variance candidates")
+    jitter: PositiveFloat = Field(1e-8, le=1e-2, description="relative jitter of K(Z, Z) (times its mean diagonal)")
+    progress: bool = Field(True, description="print progress lines for fits on 20,000 rows or more")
+
+    @model_validator(mode="after")
+    def _check_bounds(self) -> "SparseGPPolicySpec":
+        check_bounds("noise_bounds", self.noise_bounds)
+        check_inside(self, "noise", "noise_bounds")
+        return self
+
+    def build(self) -> Any:
+        from lfdkit.policies.sparse import SparseGPPolicy
+
+        names = ("inducing", "learn_inducing", "optimize_rows", "optimize", "normalize_y", "noise_fixed",
+                 "noise_bounds", "maxiter", "seed", "jitter", "progress")
+        return SparseGPPolicy(kernel=self.kernel.build(), noise=self.noise, **{n: getattr(self, n) for n in names})
+
+
 @hookimpl
 def lfdkit_register_policys() -> list[type]:
-    return [GPPolicySpec]
+    return [GPPolicySpec, SparseGPPolicySpec]

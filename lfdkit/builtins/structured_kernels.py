@@ -29,7 +29,7 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from lfdkit import hookimpl
-from lfdkit.builtins.kernels import KernelSpec
+from lfdkit.spec.kernel import KernelSpec
 from lfdkit.spec.base import Component
 from lfdkit.spec.types import FiniteFloat, NonNegativeFloat, PositiveFloat, PositiveInt
 

@@ -33,6 +33,7 @@ from typing import Union, overload
 import numpy as np
 
 from lfdkit.errors import DataError
+from lfdkit.inputs import InputSchema, level_index  # the one input encoder; level_index re-exported here
 
 #: Value of a per-demonstration constant.
 AttrValue = Union[float, int, str]
@@ -69,32 +70,6 @@ def phase(t: np.ndarray) -> np.ndarray:
     s = (t - t[0]) / span
     s[0], s[-1] = 0.0, 1.0  # exact end points despite rounding
     return s
-
-
-def level_index(value: object, levels: Sequence[str]) -> int | None:
-    """Index of ``value`` in the categorical ``levels``, or None when it matches none of them.
-
-    A string matches itself; a number matches the level written as it: an int by ``str``
-    (``2 -> "2"``), a float by ``repr`` (``0.5 -> "0.5"``) or, when integral, like an int
-    (``2.0 -> "2"`` or ``"2.0"``). Booleans match nothing. Numpy scalars count as Python ones.
-    """
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, str):
-        forms = [value]
-    elif isinstance(value, bool):
-        return None
-    elif isinstance(value, int):
-        forms = [str(value)]
-    elif isinstance(value, float):
-        forms = ([str(int(value))] if value.is_integer() else []) + [repr(value)]
-    else:
-        return None
-    levels = list(levels)
-    for form in forms:
-        if form in levels:
-            return levels.index(form)
-    return None
 
 
 def _first_nonfinite(a: np.ndarray) -> int | None:
@@ -325,17 +300,6 @@ class Demonstration:
                 f"channels={list(self.channels)}, attrs={self.attrs})")
 
 
-def _check_integers(demo: Demonstration, key: str, values: np.ndarray) -> None:
-    """Raise :class:`DataError` unless every value of the integer input ``key`` is integral."""
-    bad = np.flatnonzero(values != np.round(values))
-    if not bad.size:
-        return
-    i = int(bad[0])
-    where = (f"attr value {demo.attrs[key]!r}" if key in demo.attrs
-             else f"value {float(values[i])!r} at sample {i}")
-    raise DataError(f"demonstration {demo.name!r}: integer input {key!r} has the non-integer {where}")
-
-
 class Dataset(Sequence[Demonstration]):
     """An ordered, immutable sequence of demonstrations with unique names.
 
@@ -431,33 +395,17 @@ class Dataset(Sequence[Demonstration]):
         """
         if not self._demos:
             raise DataError("design: the dataset is empty")
-        return (self._stack(list(inputs), levels, frozenset(integers)),
-                self._stack(list(outputs), levels, frozenset()))
+        levels = dict(levels or {})
+        for key in inputs:  # a text attr without levels: the sorted distinct values of this dataset
+            first = next((d.attrs[key] for d in self._demos if key in d.attrs and key not in d.channels), None)
+            if key not in levels and isinstance(first, str):
+                levels[key] = [str(v) for v in self.attr_levels(key)]
+        return InputSchema.of_columns(list(inputs), levels, integers).design(self, list(outputs))
 
     def groups(self) -> np.ndarray:
         """``(N,)`` int: for each row of :meth:`design`, the index of its demonstration."""
         return np.concatenate([np.full(len(d), i) for i, d in enumerate(self._demos)]) \
             if self._demos else np.zeros(0, dtype=int)
-
-    def _stack(self, names: list[str], levels: Mapping[str, Sequence[str]] | None,
-               integers: frozenset[str]) -> np.ndarray:
-        levels = dict(levels or {})
-        for key in names:
-            if key in levels:
-                continue
-            first = next((d.attrs[key] for d in self._demos if key in d.attrs), None)
-            if isinstance(first, str):
-                levels[key] = [str(v) for v in self.attr_levels(key)]
-        cols = []
-        for key in names:
-            parts = [d.column(key, levels.get(key)) for d in self._demos]
-            if key in integers:
-                for d, part in zip(self._demos, parts):
-                    _check_integers(d, key, part)
-            cols.append(np.concatenate(parts))
-        if not cols:
-            return np.zeros((self.n_samples, 0))
-        return np.column_stack(cols)
 
     # ------------------------------------------------------------------ transforms
     def map(self, fn: Callable[[Demonstration], Demonstration]) -> Dataset:

@@ -26,6 +26,8 @@ import numpy as np
 import torch
 
 from lfdkit.errors import NotPositiveDefiniteError
+from lfdkit.gp.fastlml import LMLCache, raw_derivative
+from lfdkit.gp.fastlml import value_and_grad as fast_value_and_grad
 from lfdkit.gp.kernels.base import Kernel, as_tensor, pd_hints
 from lfdkit.gp.linalg import cho_solve, logdet_from_cholesky, safe_cholesky, tri_solve
 from lfdkit.gp.params import DTYPE, Parameter
@@ -71,6 +73,7 @@ def log_marginal_likelihood(
     replicates: Replicates | None = None,
     what: str = "K + noise",
     grad: str = "trace",
+    noise_cov: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """log p(y | X, theta), thesis (3.61); with ``replicates``, computed on the n unique inputs (6.112).
 
@@ -86,6 +89,8 @@ def log_marginal_likelihood(
             replicate statistics), with dKy/dtheta contracted by autograd in one backward pass
             through the kernel; ``"autograd"``: backpropagate through the Cholesky factorisation.
             Both give the same gradient; "trace" is about twice as fast for large matrices.
+        noise_cov: optional (N, N) fixed noise covariance added to ``K + diag(noise)`` (correlated
+            noise, e.g. the task noise ``K_r`` of thesis 6.43); only without ``replicates``.
 
     Returns:
         scalar tensor whose value is the log marginal likelihood and whose gradient (by
@@ -97,6 +102,10 @@ def log_marginal_likelihood(
     N = y.shape[0]
     Xu, red = _reduce(X, y, noise, replicates)
     Ky = kernel.K(Xu) + torch.diag(red.noise)
+    if noise_cov is not None:
+        if replicates is not None:
+            raise ValueError("noise_cov is only supported without replicates (the O(N^3) path)")
+        Ky = Ky + noise_cov
     if grad == "autograd" or not torch.is_grad_enabled():
         L = _factor(Ky, what, kernel)
         alpha = cho_solve(L, red.y)
@@ -166,13 +175,19 @@ def posterior(
     noise: torch.Tensor,
     replicates: Replicates | None = None,
     what: str = "K + noise",
+    noise_cov: torch.Tensor | None = None,
 ) -> Posterior:
     """Factorise the posterior (no gradients). Arguments as :func:`log_marginal_likelihood`."""
     with torch.no_grad():
         X = as_tensor(X)
         y = torch.as_tensor(y, dtype=DTYPE).reshape(-1)
         Xu, red = _reduce(X, y, noise.detach(), replicates)
-        L = _factor(kernel.K(Xu) + torch.diag(red.noise), what, kernel)
+        Ky = kernel.K(Xu) + torch.diag(red.noise)
+        if noise_cov is not None:
+            if replicates is not None:
+                raise ValueError("noise_cov is only supported without replicates (the O(N^3) path)")
+            Ky = Ky + noise_cov
+        L = _factor(Ky, what, kernel)
         return Posterior(kernel=kernel, Xu=Xu, L=L, alpha=cho_solve(L, red.y))
 
 
@@ -200,6 +215,7 @@ class ExactGP:
         self.noise_var: torch.Tensor | None = None
         self.replicates: Replicates | None = None
         self._post: Posterior | None = None
+        self._lml_cache: LMLCache | bool | None = None
 
     def set_data(
         self,
@@ -229,6 +245,7 @@ class ExactGP:
             self.replicates = rep if rep.n < rep.N else None
         check_dense_size(self.replicates.n if self.replicates is not None else int(self.X.shape[0]))
         self._post = None
+        self._lml_cache: LMLCache | bool | None = None  # built by value_and_grad on first use
 
     def noise_vector(self) -> torch.Tensor:
         """Per-sample noise variances r (N,), differentiable in the homoscedastic noise."""
@@ -263,6 +280,59 @@ class ExactGP:
     def objective(self) -> torch.Tensor:
         """log marginal likelihood + log prior (what the optimiser maximises)."""
         return self.log_marginal_likelihood() + self.log_prior()
+
+    def _fast_cache(self) -> LMLCache | None:
+        """The fixed data of :func:`lfdkit.gp.fastlml.value_and_grad`, or ``None`` when that path
+        does not compute this model's objective: a kernel without ``gram_raw_grads`` (or one that
+        declines it), or a subclass with its own likelihood or objective."""
+        if getattr(self, "_lml_kernel", None) is not self.kernel:  # a kernel set after set_data
+            self._lml_cache, self._lml_kernel = None, self.kernel
+        if self._lml_cache is None:
+            cls = type(self)
+            ok = (cls.log_marginal_likelihood is ExactGP.log_marginal_likelihood
+                  and cls.objective is ExactGP.objective and cls.noise_vector is ExactGP.noise_vector
+                  and getattr(self.kernel, "supports_gram_raw_grads", lambda: False)())
+            if not ok:
+                self._lml_cache = False
+            else:
+                assert self.X is not None and self.y is not None
+                rep = self.replicates
+                Xu = self.X if rep is None else torch.as_tensor(rep.unique, dtype=DTYPE)
+                inverse = np.arange(int(self.X.shape[0])) if rep is None else rep.inverse
+                Xk = self.kernel._select(Xu).detach().numpy()
+                nv = None if self.noise_var is None else self.noise_var.numpy()
+                self._lml_cache = LMLCache.build(Xk, inverse, self.y.numpy(), nv)
+        return self._lml_cache or None
+
+    def value_and_grad(self) -> tuple[float, np.ndarray] | None:
+        """:meth:`objective` and its gradient in the raw values of :meth:`parameters`, computed in
+        closed form without autograd (:mod:`lfdkit.gp.fastlml`: cached input differences, one
+        LAPACK factorisation), for :func:`lfdkit.gp.optimize.maximize`. ``None`` where that path
+        does not apply (see :meth:`_fast_cache`; a noise variance of 0; a matrix that needs
+        jitter): the caller then uses :meth:`objective` with autograd."""
+        if self.X is None or self.y is None:
+            raise RuntimeError("set_data first")
+        cache = self._fast_cache()
+        if cache is None:
+            return None
+        noise, dnoise = 0.0, None
+        if self.noise is not None:
+            raw = self.noise.raw.detach().numpy().reshape(-1)
+            noise = float(self.noise.numpy())
+            if not self.noise.fixed:
+                dnoise = float(raw_derivative(raw, self.noise.transform)[0])
+        out = fast_value_and_grad(self.kernel, cache, noise, dnoise)
+        if out is None:
+            return None
+        value, grad = out
+        params = self.parameters()
+        if any(p.prior is not None for p in params):
+            lp = self.log_prior()
+            gl = torch.autograd.grad(lp, [p.raw for p in params], allow_unused=True)
+            grad = grad + np.concatenate([np.zeros(p.size) if g is None else g.detach().numpy().reshape(-1)
+                                          for p, g in zip(params, gl)])
+            value += float(lp.detach())
+        return value, grad
 
     def fit_posterior(self) -> Posterior:
         """Factorise with the current hyperparameters (cached until data/parameters change)."""

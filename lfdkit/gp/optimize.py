@@ -118,6 +118,7 @@ def maximize(
     seed: int | np.random.Generator | None = 0,
     maxiter: int = 200,
     spread: float = 1.5,
+    value_and_grad: Callable[[], tuple[float, np.ndarray] | None] | None = None,
 ) -> OptimResult:
     """Maximise ``objective()`` over the raw values of ``params`` (free parameters only).
 
@@ -128,6 +129,9 @@ def maximize(
         seed: seed or generator of the restarts.
         maxiter: L-BFGS-B iteration limit per start.
         spread: standard deviation of the restart perturbation of the raw vector.
+        value_and_grad: optional closure giving ``objective()``'s value and its gradient in the
+            raw vector (numpy) without autograd, e.g. :meth:`lfdkit.gp.exact.ExactGP.value_and_grad`;
+            where it returns ``None`` the evaluation uses ``objective`` and autograd.
 
     Returns:
         :class:`OptimResult`; the parameters hold the best values found.
@@ -148,6 +152,13 @@ def maximize(
     def fun(theta: np.ndarray) -> tuple[float, np.ndarray]:
         counters["nfev"] += 1
         set_unconstrained(params, theta)
+        if value_and_grad is not None:
+            try:
+                fast = value_and_grad()
+            except NumericalError:
+                fast = None
+            if fast is not None and np.isfinite(fast[0]) and np.all(np.isfinite(fast[1])):
+                return -float(fast[0]), -np.asarray(fast[1], dtype=np.float64)
         try:
             val = objective()
             grads = torch.autograd.grad(val, raws, allow_unused=True)

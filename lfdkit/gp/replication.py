@@ -222,6 +222,47 @@ def split_zero_noise(rep: Replicates, noise: torch.Tensor | np.ndarray) -> Repli
     return Replicates(unique=unique, inverse=inverse, counts=counts, snapped=rep.snapped, tol=rep.tol)
 
 
+def replicate_statistics(y: np.ndarray, rep: Replicates) -> tuple[np.ndarray, np.ndarray]:
+    """Per unique input, the replicate mean and the within-replicate sum of squares (numpy).
+
+    Args:
+        y: (N,) observations of one output.
+        rep: the grouping of the N samples.
+
+    Returns:
+        ``(ybar (n,), ss (n,))``: ``ybar_i = mean_j y_ij`` and ``ss_i = sum_j (y_ij - ybar_i)^2``
+        (0 at a single sample), the statistics of the replicated likelihood with a noise variance
+        that is constant over the replicates of each input (hetGP, Binois et al. 2018).
+    """
+    y = np.asarray(y, dtype=np.float64).reshape(-1)
+    a = rep.counts.astype(np.float64)
+    ybar = np.bincount(rep.inverse, y, minlength=rep.n) / a
+    ss = np.bincount(rep.inverse, (y - ybar[rep.inverse]) ** 2, minlength=rep.n)
+    return ybar, ss
+
+
+def replicated_lml_offset(ss: np.ndarray, counts: np.ndarray, lam: np.ndarray) -> float:
+    """The part of the log likelihood of N replicated observations that the GP on the n unique
+    inputs does not hold, for noise variances ``lam_i > 0`` constant over the replicates of input i.
+
+    With ``r_ij = lam_i`` the statistics of :func:`reduce` are ``W_i = a_i / lam_i``,
+    ``s = sum_i ss_i / lam_i`` and ``c = sum_i (log a_i + (a_i - 1) log lam_i)``, so (thesis 6.112)
+    the log likelihood is that of a GP on ``(x̂_i, ybar_i)`` with noise variances ``lam_i / a_i``,
+    plus ``-1/2 [s + c + (N - n) log 2 pi]``, which this returns. It does not depend on the
+    kernel: the kernel hyperparameters can be fitted on the n unique inputs alone.
+
+    Args:
+        ss: (n,) within-replicate sums of squares (:func:`replicate_statistics`).
+        counts: (n,) replicate counts a_i >= 1.
+        lam: (n,) noise variances lam_i > 0 of one sample at each unique input.
+    """
+    a = np.asarray(counts, dtype=np.float64)
+    lam = np.asarray(lam, dtype=np.float64)
+    c = float(np.sum(np.log(a) + (a - 1.0) * np.log(lam)))
+    extra = float(a.sum() - a.size) * float(np.log(2.0 * np.pi))
+    return -0.5 * (float(np.sum(np.asarray(ss) / lam)) + c + extra)
+
+
 def identity_reduced(y: torch.Tensor, noise: torch.Tensor) -> Reduced:
     """The 'reduction' of the full path: every input its own group."""
     zero = torch.zeros((), dtype=y.dtype)

@@ -58,6 +58,25 @@ def single_threaded(active: bool = True) -> Iterator[None]:
             torch.set_num_threads(before)
 
 
+def limit_threads(n: int) -> None:
+    """Set torch and every BLAS/OpenMP pool loaded now (numpy's and scipy's OpenBLAS among them)
+    to ``n`` threads for the rest of the process (``lfdkit run --threads``).
+
+    A task run does mostly small dense algebra (GP fits on a few hundred inputs, the conditioning
+    of a few hundred predicted points on via-points, the whole-body QP of a robot): on a shared
+    machine two threads per call cost more than they give (measured: conditioning a 600-point
+    prediction on 300 via-points, 1.40 s with OpenBLAS on 2 threads against 0.25 s on one, load
+    average 11 on 2 cores)."""
+    n = int(n)
+    if n < 1:
+        raise ValueError(f"limit_threads: n must be >= 1, got {n}")
+    if torch.get_num_threads() != n:
+        torch.set_num_threads(n)
+    ctl = _blas_controller()
+    if ctl is not None:
+        ctl.limit(limits=n)  # not used as a context: stays in force
+
+
 def small_problem_threads(n: int) -> contextlib.AbstractContextManager[None]:
     """:func:`single_threaded` when ``n`` (the size of the matrices factorised) is at most
     :data:`SMALL_N`; otherwise leaves the threads as they are."""

@@ -104,6 +104,15 @@ class GPPolicyBase:
     _label = ""
     #: whether ``fit`` takes NaN in Y as "a missing output" (a saved Y may then hold NaN)
     missing_outputs = False
+    #: whether ``fit`` takes ``groups`` (N,), the demonstration of each row (lfdkit.contracts.Policy)
+    takes_groups = False
+    #: whether ``predict``'s variance is a predictive variance (metrics that need one use it)
+    predicts_variance = True
+    #: whether the policy adapts to via-points by its own rule (``with_via_points``); the GP
+    #: policies are conditioned by the via-point operator (thesis 6.4.1)
+    native_via_points = False
+    #: whether ``fit`` takes derivative observations ``dY``, ``dX``, ``derivative_dim``
+    takes_derivatives = False
     #: typed inputs (set by the pipeline, restored by ``lfdkit.load_policy``): lets ``predict``
     #: take a mapping name -> values; ``save`` writes it to ``inputs.json``
     input_schema: InputSchema | None = None

@@ -66,6 +66,8 @@ class DerivativeGPPolicy(GPPolicyBase):
             about it (see :meth:`_warm_start`), and keep the better of the two fits.
     """
 
+    takes_derivatives = True  #: fit(X, Y, dY=, dX=, derivative_dim=) (lfdkit.contracts.Policy)
+
     type_name = "gp_derivative"
     _label = "DerivativeGPPolicy"
 

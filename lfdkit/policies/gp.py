@@ -22,7 +22,7 @@ import torch
 
 from lfdkit.gp.exact import ExactGP
 from lfdkit.gp.kernels.base import Kernel
-from lfdkit.gp.optimize import OptimResult, bound_hits
+from lfdkit.gp.optimize import OptimResult, bound_hits, maximize
 from lfdkit.gp.replication import find_replicates
 from lfdkit.gp.threads import small_problem_threads
 from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
@@ -246,6 +246,15 @@ class GPPolicy(GPPolicyBase):
         }
         self.fit_info["warnings"] = fit_warnings(self.fit_info)
         return self
+
+    def _optimize(self, gp: Any, rng: np.random.Generator) -> tuple[dict[str, Any], Any]:
+        """As the base class, with the closed-form gradient (:meth:`ExactGP.value_and_grad`)
+        wherever it applies (autograd elsewhere; the same objective)."""
+        if self.optimize:
+            res = maximize(gp.objective, gp.parameters(), restarts=self.restarts, seed=rng, maxiter=self.maxiter,
+                           value_and_grad=gp.value_and_grad)
+            return res.to_dict(), res
+        return super()._optimize(gp, rng)
 
     # -------------------------------------------------------------- predict
     def predict(self, Xs: np.ndarray, full_cov: bool = False, noise_var: np.ndarray | None = None) -> Prediction:

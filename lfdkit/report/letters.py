@@ -3,7 +3,9 @@
 
 Used by ``docs/make_kernel_figures.py --letters RUN`` on the policy that
 ``lfdkit run tasks/letters.yaml --out RUN`` saved. Inputs are the columns (phase, size,
-letter code) of ``tasks/letters.yaml``. Every axis is labelled ``name (unit)``, with the units of
+letter code) of ``tasks/letters.yaml``, encoded by the policy's input schema (or, without one,
+the schema of ``tasks/letters.yaml``; :class:`lfdkit.inputs.InputSchema`, the one encoder).
+Every axis is labelled ``name (unit)``, with the units of
 the demonstrations (``Demonstration.units``; just the name where none is given).
 """
 
@@ -28,6 +30,18 @@ def _units(dataset: Any) -> dict[str, str]:
     if not demos:
         return {}
     return {k: u for k, u in demos[0].units.items() if all(d.units.get(k) == u for d in demos)}
+
+
+def _schema(policy: Any, letters: Sequence[str]) -> Any:
+    """The inputs ``phase, size, letter``: the policy's input schema, else that of
+    ``tasks/letters.yaml`` with the levels ``letters``."""
+    from lfdkit.inputs import InputSchema, Variable
+
+    schema = getattr(policy, "input_schema", None)
+    if schema is not None:
+        return schema
+    return InputSchema([Variable("phase"), Variable("size", "integer"),
+                        Variable("letter", "categorical", tuple(letters))])
 
 
 def _training(policy: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -77,24 +91,26 @@ def plot_letters(policy: Any, path: str | Path, letters: Sequence[str] = ("C", "
     import matplotlib.pyplot as plt
 
     X, Y = _training(policy)
+    schema = _schema(policy, letters)
+    cols = {name: sl.start for name, sl in schema.slices().items()}
     rho = np.linspace(0, 1, n)
     fig, axes = plt.subplots(2, len(letters), figsize=(2.6 * len(letters), 5.0), squeeze=False)
     for j, letter in enumerate(letters):
         top, bottom = axes[0, j], axes[1, j]
+        code = schema.encode({"phase": 0.0, "size": sizes[0], "letter": letter})[0, cols["letter"]]
         for s in sizes:
-            Xs = np.column_stack([rho, np.full(n, s), np.full(n, j)])
+            Xs = schema.encode({"phase": rho, "size": s, "letter": letter})
             m = policy.predict(Xs).mean
             top.plot(m[:, 0], m[:, 1], lw=1.2, label=f"size {s}")
-            tr = (X[:, 1] == s) & (X[:, 2] == j)
+            tr = (X[:, cols["size"]] == s) & (X[:, cols["letter"]] == code)
             top.plot(Y[tr, 0], Y[tr, 1], ".", ms=2, color="g")
         top.set_title(f"letter {letter}", fontsize=9)
         top.set_xlabel(_label("x", units), fontsize=8)
         top.set_ylabel(_label("y", units), fontsize=8)
         top.set_aspect("equal", adjustable="datalim")
         top.tick_params(labelsize=7)
-        Xs = np.column_stack([rho, np.full(n, detail_size), np.full(n, j)])
-        p = policy.predict(Xs)
-        tr = (X[:, 1] == detail_size) & (X[:, 2] == j)
+        p = policy.predict(schema.encode({"phase": rho, "size": detail_size, "letter": letter}))
+        tr = (X[:, cols["size"]] == detail_size) & (X[:, cols["letter"]] == code)
         for k, (name, c) in enumerate((("x", "C0"), ("y", "C3"))):
             sd = np.sqrt(p.var[:, k])
             bottom.fill_between(rho, p.mean[:, k] - 1.96 * sd, p.mean[:, k] + 1.96 * sd, color=c, alpha=0.25, lw=0)
@@ -129,21 +145,23 @@ def plot_generalisation(policy_spec: Any, dataset: Any, path: str | Path, letter
     import lfdkit
     from lfdkit.metrics import r2
 
-    names, lv = ["phase", "size", "letter"], {"letter": list(levels)}
-    code = list(levels).index(letter)
+    from lfdkit.inputs import InputSchema, Variable
+
+    schema = InputSchema([Variable("phase"), Variable("size", "integer"),
+                          Variable("letter", "categorical", tuple(levels))])
     rho = np.linspace(0, 1, 200)
     units = _units(dataset)
-    Xs = np.column_stack([rho, np.full(200, target), np.full(200, code)])
+    Xs = schema.encode({"phase": rho, "size": target, "letter": letter})
     truth = dataset.where(letter=letter, size=target)
     fig, axes = plt.subplots(1, len(splits), figsize=(3.3 * len(splits), 3.2), squeeze=False)
     scores = {}
     for ax, (label, sizes) in zip(axes[0], splits):
         train = dataset.where(size=list(sizes))
-        X, Y = train.resample(resample).design(names, ["x", "y"], levels=lv)
+        X, Y = schema.design(train.resample(resample), ["x", "y"])
         policy = lfdkit.build("policy", policy_spec)
         policy.fit(X, Y)
         p = policy.predict(Xs)
-        Xt, Yt = truth.design(names, ["x", "y"], levels=lv)
+        Xt, Yt = schema.design(truth, ["x", "y"])
         scores[label] = float(r2(Yt, policy.predict(Xt).mean))
         for d in truth:
             ax.plot(d["x"], d["y"], color="0.6", lw=0.6)

@@ -42,12 +42,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lfdkit.data.demonstration import Dataset  # noqa: E402
-
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from lfdkit.pipeline import RunContext
+    from lfdkit.runcontext import RunContext
 
 Z95 = 1.959963984540054
 #: at most this many task-variable settings (curves) in policy.png and path_xy.png
@@ -138,19 +136,20 @@ def _settings(ctx: RunContext) -> tuple[list[tuple[str, np.ndarray, np.ndarray]]
         s = np.linspace(0.0, 1.0, 400)
         return [("", s[:, None], s)], ""
     schema = ctx.schema
-    others = [v.name for v in schema.variables if v.name not in ABSCISSAE]
-    per_demo = any(name not in d.attrs for name in others for d in ctx.dataset)
+    # the task variables: every design column but those of the phase and t (encoded rows, so
+    # that grouping, labels and the drawn inputs all come from the one encoder)
+    setting = [j for v, sl in zip(schema.variables, schema.slices().values()) if v.name not in ABSCISSAE
+               for j in range(sl.start, sl.stop)]
+    rows = {d.name: schema.encode_demonstration(d) for d in ctx.dataset}
+    per_demo = any(not np.all(R[:, setting] == R[:1, setting]) for R in rows.values())
     groups: dict[Any, Any] = {}
     for d in ctx.dataset:
-        key = d.name if per_demo else tuple((name, d.attrs[name]) for name in others)
+        key = d.name if per_demo else tuple(rows[d.name][0, setting].tolist())
         groups.setdefault(key, d)
     keys = list(groups)
-    designs: dict[int, np.ndarray] = {}
 
     def design(g: int) -> np.ndarray:
-        if g not in designs:
-            designs[g] = schema.design(Dataset([groups[keys[g]]]), ctx.task.outputs)[0]
-        return designs[g]
+        return rows[groups[keys[g]].name]
 
     col = _abscissa_column(ctx)
     keep = [j for j in range(schema.width) if j != col]
@@ -171,7 +170,7 @@ def _settings(ctx: RunContext) -> tuple[list[tuple[str, np.ndarray, np.ndarray]]
     out = []
     for g in chosen:
         key, d = keys[g], groups[keys[g]]
-        label = key if per_demo else ", ".join(f"{k}={_value(v)}" for k, v in key)
+        label = key if per_demo else schema.describe(design(g)[0], skip=ABSCISSAE)
         out.append((label, design(g), d.phase))
     if new_shown and col is not None:
         drawn = [design(g) for g in chosen] or [design(0)]  # via-point settings may fill every slot
@@ -214,27 +213,10 @@ def _via_settings(ctx: RunContext) -> list[tuple[str, np.ndarray]]:
             key = tuple(float(v) for j, v in enumerate(row) if j != col)
             if key in found:
                 continue
-            parts = []
-            for v, sl in schema.slices().items():
-                if sl.start <= col < sl.stop:
-                    continue
-                var = next(x for x in schema.variables if x.name == v)
-                vals = row[sl]
-                if var.type == "categorical" and var.levels:
-                    text = var.levels[int(round(float(vals[0])))]
-                elif var.type == "se3":
-                    text = "(" + ", ".join(f"{float(a):.3g}" for a in vals) + ")"
-                elif var.type == "integer":
-                    text = str(int(round(float(vals[0]))))
-                else:
-                    text = _value(float(vals[0]))
-                parts.append(f"{v}={text}")
-            found[key] = (", ".join(parts), row)
+            along = [v.name for v, sl in zip(schema.variables, schema.slices().values())
+                     if sl.start <= col < sl.stop]
+            found[key] = (schema.describe(row, skip=along), row)
     return list(found.values())
-
-
-def _value(v: Any) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
 def _learnt(ctx: RunContext) -> Any:
@@ -293,8 +275,7 @@ def figure_policy(ctx: RunContext) -> Figure:
     learnt = _learnt(ctx)
     xlabel = "phase (1)"
     for d in ctx.dataset:
-        X, _ = ctx.schema.design(Dataset([d]), outputs)
-        s, xlabel = _abscissa(ctx, X, d.phase)
+        s, xlabel = _abscissa(ctx, ctx.schema.encode_demonstration(d), d.phase)
         for ax, name in zip(axes[:, 0], outputs):
             ax.plot(s, d[name], color="0.6", lw=0.8, alpha=0.7)
     what = "adapted mean" if learnt is not None else "mean"
@@ -602,13 +583,12 @@ def fit_titles(fig: Any) -> None:
 
 
 def _save(fig: Any, ctx: RunContext, name: str) -> str:
+    """Write ``fig`` as the run's output ``name`` through the one output API
+    (:class:`lfdkit.context.RunOutputs`: registered, written under a temporary name, moved)."""
     fit_titles(fig)
     try:
-        if hasattr(ctx, "output_file"):  # a temporary file, recorded and moved into place when complete
-            with ctx.output_file(name) as path:
-                fig.savefig(path, dpi=ctx.task.report.dpi, format="png")
-        else:
-            fig.savefig(ctx.out_dir / name, dpi=ctx.task.report.dpi)
+        with ctx.outputs.file(name) as path:
+            fig.savefig(path, dpi=ctx.task.report.dpi, format="png")
     finally:
         plt.close(fig)
     return name

@@ -90,7 +90,8 @@ def plot_saved_policy(policy_dir: str | Path, at: Mapping[str, Sequence[str]], o
             input (not drawable this way), or an existing ``out``.
         DataError: the policy folder cannot be loaded.
     """
-    from lfdkit.persist import load_policy
+    from lfdkit.attribution import component_errors
+    from lfdkit.persist import load_policy, saved_component
 
     policy_dir = Path(policy_dir)
     out = Path(out)
@@ -130,7 +131,8 @@ def plot_saved_policy(policy_dir: str | Path, at: Mapping[str, Sequence[str]], o
     preds = []
     for combo in combos:
         query: dict[str, Any] = {axis: s, **dict(zip(others, combo))}
-        p = policy.predict(query)
+        with component_errors("plot", *saved_component(policy_dir)):  # lfdkit.attribution
+            p = policy.predict(query)
         preds.append((combo, np.asarray(p.mean), np.asarray(p.var)))
     m = preds[0][1].shape[1]
     report = _run_report(policy_dir)

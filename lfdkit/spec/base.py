@@ -42,6 +42,22 @@ class ComponentSpec(BaseModel):
         """Return the runtime object this spec describes (imports lazily)."""
         raise NotImplementedError(f"{type(self).__name__}.build")
 
+    def task_problems(self, task: Any) -> list[tuple[tuple[Any, ...], str]]:
+        """What is wrong with this component in ``task`` (the validated task: e.g. a backend that
+        needs certain outputs), as (location relative to this component's section, message)
+        pairs; ``lfdkit validate`` reports them at their lines. Default: none."""
+        return []
+
+    def task_warnings(self, task: Any, position: int) -> list[tuple[tuple[Any, ...], str]]:
+        """What is valid but probably not meant (an adaptation at ``task.adapt[position]``), as
+        (location relative to it, message) pairs; printed as warnings. Default: none."""
+        return []
+
+    def size_problems(self, columns: list[str], outputs: list[str]) -> list[tuple[tuple[Any, ...], str]]:
+        """Sizes this spec ties to the task's design ``columns`` and ``outputs`` (names) that do not
+        match them, as (location, message) pairs (e.g. one noise per output). Default: none."""
+        return []
+
     def to_mapping(self) -> dict[str, Any]:
         """The task-file mapping of this spec (JSON-compatible); ``build`` accepts it back."""
         return self.model_dump(mode="json")

@@ -29,7 +29,6 @@ A task file with schema errors is checked too, through its
 
 from __future__ import annotations
 
-import inspect
 from collections import defaultdict
 from typing import Any, Sequence
 
@@ -61,18 +60,15 @@ def acquire(task: Any) -> tuple[Any, list[Problem]]:
     pass :meth:`Demonstration.validate` (left out of the returned dataset)."""
     from lfdkit.data.demonstration import Dataset
 
+    from lfdkit.attribution import component_errors
+
     spec = task.demonstrations
     try:
-        source = spec.build()
-        params = inspect.signature(source.load).parameters
-        given = {"rng": np.random.default_rng(task.seed), "base_dir": task.base_dir}
-        if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-            given = {k: v for k, v in given.items() if k in params}
-        demos = source.load(**given)
-    except LfdkitError as exc:
+        with component_errors("validate", "interface", spec.type):  # as the pipeline's acquire stage
+            source = spec.build()
+            demos = source.load(rng=np.random.default_rng(task.seed), base_dir=task.base_dir)  # contracts.Interface
+    except LfdkitError as exc:  # attributed: the interface's own error, or its bug (one line either way)
         return None, [(("demonstrations",), str(exc))]
-    except (ValueError, RuntimeError, NotImplementedError) as exc:  # as the pipeline's component_errors
-        return None, [(("demonstrations",), f"demonstrations ({spec.type}): {str(exc).strip() or type(exc).__name__}")]
     demos = list(demos)
     if not demos:
         return None, [(("demonstrations",), f"demonstrations ({spec.type}): no demonstrations were loaded")]
@@ -266,11 +262,11 @@ def _split_size_problems(ev: Any, learning: list[Any], stratify_reported: bool) 
 def _step_problems(ev: Any, held: list[Any]) -> list[Problem]:
     """``online_adaptation``'s ``step`` against the samples of each held-out demonstration (the
     run needs fewer: it adapts every ``step`` samples)."""
-    from lfdkit.evaluation import PROTOCOLS, option_problems
+    from lfdkit.evaluation import option_problems, protocols
 
     if option_problems(ev.protocol, ev.options):  # reported by plain validation
         return []
-    opts = PROTOCOLS[ev.protocol].options.model_validate(ev.options)  # type: ignore[attr-defined]
+    opts = protocols()[ev.protocol].options.model_validate(ev.options)
     short = [d for d in held if opts.step >= len(d)]
     if not short:
         return []

@@ -164,7 +164,7 @@ def _doc(cls: type) -> str:
 def generate() -> str:
     from lfdkit.hookspecs import KINDS
     from lfdkit.registry import get_registry
-    from lfdkit.evaluation import PROTOCOLS
+    from lfdkit.hookspecs import OBJECT_KINDS
     from lfdkit.spec.task import EvaluateSpec, ReportSpec, SplitSpec, TaskSpec, VariableSpec, VariantSpec
 
     reg = get_registry()
@@ -183,12 +183,14 @@ def generate() -> str:
     for title, model in sections:
         out.append(f"\n### `{title}`\n\n{_doc(model)}\n\n" + model_table(model, skip=(), documented=shown))
     out.append("\nEvaluation protocols for `evaluate.protocol`:\n\n")
-    for name in sorted(PROTOCOLS):
-        out.append(f"- `{name}`: {_doc(PROTOCOLS[name])}\n")
-    from lfdkit.metrics import METRICS
-
-    out.append("\nMetrics for `evaluate.metrics`: " + ", ".join(f"`{m}`" for m in sorted(METRICS)) + ".\n")
+    for e in [reg.entries["protocol"][n] for n in reg.names("protocol")]:
+        out.append(f"- `{e.name}` ({e.package}): {_doc(e.component)}\n")
+    out.append("\nMetrics for `evaluate.metrics`: " + ", ".join(
+        f"`{n}`" + ("" if reg.entries["metric"][n].package == "lfdkit" else f" ({reg.entries['metric'][n].package})")
+        for n in reg.names("metric")) + ".\n")
     for kind in KINDS:
+        if kind in OBJECT_KINDS:  # listed above
+            continue
         entries = [reg.entries[kind][n] for n in reg.names(kind)]
         out.append(f"\n## {kind} components\n")
         if not entries:

@@ -22,8 +22,10 @@ from typing import Any, Iterator, Sequence
 import numpy as np
 from pydantic import BaseModel
 
+from lfdkit.errors import LfdkitError
 from lfdkit.inputs import InputSchema
 from lfdkit.spec.base import ComponentSpec
+from lfdkit.spec.drykernel import dry_kernel
 
 Problems = list[tuple[tuple[Any, ...], str]]
 
@@ -37,21 +39,9 @@ _ACCEPTS: dict[str, tuple[tuple[str, ...], str]] = {
 
 
 def dry_design(variables: Sequence[Any]) -> np.ndarray:
-    """``(n, D)`` valid inputs of the task's variables (``VariableSpec``-like: name, type, levels)."""
-    n = max([3] + [len(v.levels or []) for v in variables if v.type == "categorical"])
-    cols: list[np.ndarray] = []
-    i = np.arange(n, dtype=np.float64)
-    for v in variables:
-        if v.type == "integer":
-            cols.append(1.0 + i % 3)
-        elif v.type == "categorical":
-            cols.append(i % max(len(v.levels or []), 1))
-        elif v.type == "se3":
-            small = 0.1 * (1 + i % 3)
-            cols += [small, 0.5 * small, 0 * i, small, -small, 0 * i]
-        else:
-            cols.append(np.linspace(0.1, 0.9, n))
-    return np.column_stack(cols) if cols else np.zeros((n, 0))
+    """``(n, D)`` valid inputs of the task's variables (``VariableSpec``-like: name, type, levels),
+    made by the one input encoder (:meth:`lfdkit.inputs.InputSchema.example`)."""
+    return InputSchema.from_specs(variables).example()
 
 
 def _column_variables(variables: Sequence[Any]) -> list[Any]:
@@ -89,6 +79,12 @@ def _models(obj: Any, loc: tuple[Any, ...] = ()) -> Iterator[tuple[tuple[Any, ..
             yield from _models(item, loc + (key,))
 
 
+def _build(spec: ComponentSpec) -> Any:
+    """``spec.build()``, or for a stationary kernel its torch-free stand-in, which checks and
+    raises the same (:func:`lfdkit.spec.drykernel.dry_kernel`): validation then needs no torch."""
+    return dry_kernel(spec) or spec.build()
+
+
 def _kernel_name(kernel: Any) -> str:
     return getattr(kernel, "type_name", "") or type(kernel).__name__
 
@@ -104,7 +100,7 @@ def _input_type_problems(spec: ComponentSpec, kernel: Any, scope: list[int], col
         problems: Problems = []
         for sub, child in _kernel_fields(spec):
             try:
-                built = child.build()
+                built = _build(child)
             except Exception:  # noqa: BLE001 - reported when the whole kernel is built
                 continue
             problems += _input_type_problems(child, built, seen, columns, loc + sub)
@@ -149,13 +145,15 @@ def _check_kernel(spec: ComponentSpec, X: np.ndarray, variables: Sequence[Any], 
     scope = list(range(X.shape[1])) if scope is None else scope
     Xs = X[:, scope]
     try:
-        kernel = spec.build()
+        kernel = _build(spec)
     except Exception as exc:  # noqa: BLE001 - e.g. a starting value outside its bounds
-        return _build_failures(spec, loc) or [(loc, str(exc).strip() or type(exc).__name__)]
+        return _build_failures(spec, loc) or [(loc, _build_message(spec, exc))]
     try:
         kernel(Xs)
         kernel.diag(Xs)
-    except Exception as exc:  # noqa: BLE001 - any failure is a mismatch to report
+    except Exception as exc:  # noqa: BLE001 - reported, as a mismatch or as the kernel's own failure
+        if not isinstance(exc, _MISMATCH):  # a bug in the kernel's code, not the task's inputs
+            return [(loc, _raised(spec, exc))]
         msg = str(exc).strip() or type(exc).__name__
         if top:
             what = f"the task's inputs [{names}], {X.shape[1]} design column(s)"
@@ -177,10 +175,32 @@ def _build_failures(spec: ComponentSpec, loc: tuple[Any, ...]) -> Problems:
     problems: Problems = []
     for sub, child in _kernel_fields(spec):
         try:
-            child.build()
+            _build(child)
         except Exception as exc:  # noqa: BLE001 - reported as the kernel says it
-            problems += _build_failures(child, loc + sub) or [(loc + sub, str(exc).strip() or type(exc).__name__)]
+            problems += _build_failures(child, loc + sub) or [(loc + sub, _build_message(child, exc))]
     return problems
+
+
+#: What a kernel raises, by its contract (:class:`lfdkit.contracts.KernelLike`), for inputs it
+#: cannot read: reported as "this kernel does not fit ...". Any other exception is a failure of
+#: the kernel's own code, reported as such (:func:`_raised`).
+_MISMATCH: tuple[type[BaseException], ...] = (ValueError, LfdkitError)
+
+
+def _raised(spec: ComponentSpec, exc: BaseException) -> str:
+    """``validate: kernel 'x' (package version) raised RuntimeError: ...`` (lfdkit.attribution)."""
+    from lfdkit.attribution import attribute
+
+    attributed = attribute(exc, "validate", spec.kind, spec.type)
+    return str(attributed)
+
+
+def _build_message(spec: ComponentSpec, exc: BaseException) -> str:
+    """What a kernel's ``build`` raised: its own message for an lfdkit error or ``ValueError`` (a
+    setting it refuses), else the attributed line (:func:`_raised`)."""
+    if isinstance(exc, _MISMATCH):
+        return str(exc).strip() or type(exc).__name__
+    return _raised(spec, exc)
 
 
 def _child_problems(spec: ComponentSpec, X: np.ndarray, variables: Sequence[Any], names: str,
@@ -242,8 +262,7 @@ def kernel_problems(policy: ComponentSpec, variables: Sequence[Any], at: tuple[A
 
 
 def _size_problems(spec: ComponentSpec, columns: list[str], outputs: list[str], at: tuple[Any, ...]) -> Problems:
-    check = getattr(spec, "size_problems", None)
-    return [] if check is None else [(at + tuple(loc), msg) for loc, msg in check(columns, outputs)]
+    return [(at + tuple(loc), msg) for loc, msg in spec.size_problems(columns, outputs)]  # declared (ComponentSpec)
 
 
 def derivative_problems(policy: ComponentSpec, variables: Sequence[Any], wrt: str,

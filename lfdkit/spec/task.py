@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
-from lfdkit.spec.base import Component
+from lfdkit.spec.base import Component, ComponentSpec
 from lfdkit.spec.types import NonNegativeInt, OpenUnitFloat, PositiveInt, level_text
 
 #: Upper bounds that keep a typo from exhausting the memory (a dense GP on 10^5 samples per
@@ -193,34 +193,31 @@ class EvaluateSpec(_Strict):
     def check(self, protocols: dict[str, Any]) -> list[tuple[tuple[Any, ...], str]]:
         """Settings the chosen protocol would ignore or cannot use, as (location, message) pairs.
 
-        A protocol declares the settings it reads (``uses``) and its ``options`` model (see
-        :func:`lfdkit.evaluation.protocol`); one that declares neither is not checked.
+        ``protocols``: name -> registered protocol (:class:`lfdkit.contracts.EvaluationProtocol`),
+        which declares the settings it reads (``uses``) and its ``options`` model.
         """
         problems: list[tuple[tuple[Any, ...], str]] = []
         fn = protocols.get(self.protocol)
         if fn is None and self.protocol != "none":
             return problems
-        uses = getattr(fn, "uses", None)
-        if self.protocol == "none":
-            uses = frozenset()
-        if uses is not None:
-            for key in _CHECKED:
-                value = getattr(self, key)
-                given = key in self.model_fields_set and value is not None and value != {} and value != []
-                if given and key not in uses and self.protocol == "none":
-                    problems.append((("evaluate", key), f"protocol 'none' runs no evaluation, so {key!r} "
-                                     "would be ignored; remove it or choose a protocol"
-                                     f"{_where_used(key, protocols)}"))
-                elif given and key not in uses:
+        uses = frozenset() if fn is None else frozenset(fn.uses)  # declared by every protocol
+        for key in _CHECKED:
+            value = getattr(self, key)
+            given = key in self.model_fields_set and value is not None and value != {} and value != []
+            if given and key not in uses and self.protocol == "none":
+                problems.append((("evaluate", key), f"protocol 'none' runs no evaluation, so {key!r} "
+                                 "would be ignored; remove it or choose a protocol"
+                                 f"{_where_used(key, protocols)}"))
+            elif given and key not in uses:
+                problems.append((("evaluate", key),
+                                 f"protocol {self.protocol!r} does not use {key!r}; remove it (it would "
+                                 f"be ignored){_where_used(key, protocols)}"))
+        if "test" in uses and self.test is not None:
+            for key in ("test_fraction", "stratify"):
+                if key in self.model_fields_set and getattr(self, key) is not None:
                     problems.append((("evaluate", key),
-                                     f"protocol {self.protocol!r} does not use {key!r}; remove it (it would "
-                                     f"be ignored){_where_used(key, protocols)}"))
-            if "test" in uses and self.test is not None:
-                for key in ("test_fraction", "stratify"):
-                    if key in self.model_fields_set and getattr(self, key) is not None:
-                        problems.append((("evaluate", key),
-                                         f"{key!r} is for a random split; 'test' already names the test "
-                                         "demonstrations, so it would be ignored"))
+                                     f"{key!r} is for a random split; 'test' already names the test "
+                                     "demonstrations, so it would be ignored"))
         from lfdkit.evaluation import option_problems
 
         if self.protocol == "none" and self.options:
@@ -237,7 +234,7 @@ _CHECKED = ("test", "test_fraction", "stratify", "variants", "splits", "metrics"
 
 
 def _where_used(key: str, protocols: dict[str, Any]) -> str:
-    users = sorted(n for n, fn in protocols.items() if key in (getattr(fn, "uses", None) or ()))
+    users = sorted(n for n, fn in protocols.items() if key in fn.uses)
     return f"; protocols that use it: {', '.join(users)}" if users else ""
 
 
@@ -354,26 +351,28 @@ class TaskSpec(_Strict):
         adaptation's optional ``task_warnings(task, position) -> [(loc, message)]`` (loc relative
         to ``adapt[position]``), e.g. via-points that can only make a one-sample spike."""
         found: list[tuple[tuple[Any, ...], str]] = []
-        for i, spec in enumerate(self.adapt):
-            check = getattr(spec, "task_warnings", None)
-            if check is not None:
-                found += [(("adapt", i, *loc), msg) for loc, msg in check(self, i)]
+        for i, spec in enumerate(self.adapt):  # declared with a default by ComponentSpec
+            found += [(("adapt", i, *loc), msg) for loc, msg in spec.task_warnings(self, i)]
         return found
 
     def check(self) -> list[tuple[tuple[Any, ...], str]]:
         """Cross-field problems as (location, message) pairs."""
-        from lfdkit.evaluation import PROTOCOLS
-        from lfdkit.metrics import METRICS
+        from lfdkit.evaluation import protocols
+        from lfdkit.registry import get_registry
 
+        registry = get_registry()  # protocols and metrics are registered kinds (their hooks)
+        PROTOCOLS = protocols()
         problems: list[tuple[tuple[Any, ...], str]] = []
         if self.evaluate.protocol != "none" and self.evaluate.protocol not in PROTOCOLS:
             known = ", ".join(sorted([*PROTOCOLS, "none"]))
-            problems.append((("evaluate", "protocol"), f"unknown protocol {self.evaluate.protocol!r}; known: {known}"))
+            clash = registry.conflict_message("protocol", self.evaluate.protocol)
+            problems.append((("evaluate", "protocol"),
+                             clash or f"unknown protocol {self.evaluate.protocol!r}; known: {known}"))
         for i, name in enumerate(self.evaluate.metrics):
-            if name not in METRICS:
-                problems.append(
-                    (("evaluate", "metrics", i), f"unknown metric {name!r}; known: {', '.join(sorted(METRICS))}")
-                )
+            if name not in registry.entries["metric"]:
+                known = ", ".join(registry.names("metric"))
+                problems.append((("evaluate", "metrics", i),
+                                 registry.conflict_message("metric", name) or f"unknown metric {name!r}; known: {known}"))
         seen: dict[str, int] = {}
         for i, var in enumerate(self.inputs):
             if var.name in seen:
@@ -413,15 +412,12 @@ class TaskSpec(_Strict):
             # components that depend on the rest of the task (e.g. a backend that needs certain
             # outputs) say so through an optional ``task_problems(task) -> [(loc, message)]``,
             # with loc relative to their own section
-            for section in ("execute", "align", "demonstrations"):
-                spec = getattr(self, section, None)
-                check = getattr(spec, "task_problems", None)
-                if check is not None:
-                    problems += [((section, *loc), msg) for loc, msg in check(self)]
+            for section, spec in (("execute", self.execute), ("align", self.align),
+                                  ("demonstrations", self.demonstrations)):
+                if isinstance(spec, ComponentSpec):  # task_problems: declared with a default
+                    problems += [((section, *loc), msg) for loc, msg in spec.task_problems(self)]
             for i, spec in enumerate(self.adapt):
-                check = getattr(spec, "task_problems", None)
-                if check is not None:
-                    problems += [(("adapt", i, *loc), msg) for loc, msg in check(self)]
+                problems += [(("adapt", i, *loc), msg) for loc, msg in spec.task_problems(self)]
             if self.derivatives is not None:
                 from lfdkit.spec.kernelcheck import derivative_problems
 

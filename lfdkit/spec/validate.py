@@ -11,14 +11,16 @@ from __future__ import annotations
 import re
 
 import functools
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from pydantic import TypeAdapter, ValidationError
 
-from lfdkit.errors import SpecError
+from lfdkit.errors import LfdkitError, SpecError
 from lfdkit.registry import get_registry, unknown_type_message
-from lfdkit.spec.base import Component
+from lfdkit.spec.base import Component, ComponentSpec
 from lfdkit.spec.yamlsource import YamlSource, load_yaml
 
 
@@ -48,7 +50,8 @@ def _message(err: dict[str, Any]) -> str:
             return f"expected a {kind} mapping with a 'type' key (one of: {', '.join(names)}), got {_show(value)}"
         if "type" not in value:
             return f"missing 'type' of this {kind}; installed {kind} types: {', '.join(names)}"
-        return unknown_type_message(kind, value["type"], names)
+        clash = get_registry().conflict_message(kind, value["type"])  # two packages claim it
+        return clash or unknown_type_message(kind, value["type"], names)
     if etype == "int_parsing" and isinstance(value, str) and "active_dims" in [str(x) for x in err["loc"]]:
         from lfdkit.spec.input_names import OutOfScopeName
 
@@ -62,6 +65,10 @@ def _message(err: dict[str, Any]) -> str:
     if etype == "finite_number":
         return f"must be a finite number, got {_show(value)}"
     msg = err["msg"]
+    if etype in ("value_error", "assertion_error"):  # a validator's own message, without pydantic's
+        error = ctx.get("error")  # "Value error, " / "Assertion failed, " prefix
+        text = str(error).strip() if error is not None else ""
+        return text or msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
     if etype in ("greater_than", "greater_than_equal", "less_than", "less_than_equal", "literal_error"):
         return f"{msg}, got {_show(value)}"
     if (etype.endswith("_type") or etype.endswith("_parsing")) and not isinstance(value, (dict, list)):
@@ -164,12 +171,33 @@ def validate_component(kind: str, mapping: Any) -> Any:
     registry = get_registry()
     if kind not in registry.entries:
         raise SpecError([f"unknown component kind {kind!r}; kinds are {', '.join(registry.entries)}"])
-    if hasattr(mapping, "build") and getattr(mapping, "kind", None) == kind:
+    if isinstance(mapping, ComponentSpec) and mapping.kind == kind:
         return mapping  # already a spec
     try:
-        return _adapter(kind).validate_python(mapping)
+        with validation_errors():
+            return _adapter(kind).validate_python(mapping)
     except ValidationError as exc:
         raise SpecError(format_errors(exc, mapping)) from None
+
+
+@contextmanager
+def validation_errors() -> Iterator[None]:
+    """An exception other than ``ValueError``/``AssertionError`` (which pydantic turns into a
+    problem line) escaping a component spec's validators during validation, attributed to that
+    spec (``validate: kernel 'x' (package version) raised KeyError: ...``,
+    :mod:`lfdkit.attribution`); one raised outside any component's code passes unchanged."""
+    from lfdkit.attribution import component_in_traceback, component_errors
+
+    try:
+        yield
+    except ValidationError:
+        raise
+    except Exception as exc:
+        found = component_in_traceback(exc.__traceback__)
+        if found is None or (isinstance(exc, LfdkitError) and exc.attribution is not None):
+            raise
+        with component_errors("validate", *found):
+            raise
 
 
 class TaskFileError(SpecError):
@@ -216,15 +244,19 @@ def load_task_file(path: str | Path) -> Any:
                          "inputs, outputs, policy, ...)"])
     found: list[tuple[int, int, str]] = []
     try:
-        task = TaskSpec.model_validate(source.data)
+        with validation_errors():
+            task = TaskSpec.model_validate(source.data)
         aside: list[tuple[Any, ...]] = []
     except ValidationError as exc:
         found += _positioned_errors(exc, source.data, source)
-        task, aside = _set_aside(TaskSpec, source.data, exc)
+        with validation_errors():
+            task, aside = _set_aside(TaskSpec, source.data, exc)
     if task is not None:
         task._source_path = Path(path).resolve()
         task._source = source
-        problems = [(loc, msg) for loc, msg in task.check() if not _depends_on(loc, aside)]
+        with validation_errors():  # the task-level checks call components' own (task_problems, ...)
+            checked = task.check()
+        problems = [(loc, msg) for loc, msg in checked if not _depends_on(loc, aside)]
         found += [(*source.position(loc)[:2], _locate_problem(source, loc, msg)) for loc, msg in problems]
     if found:
         raise TaskFileError([text for *_, text in sorted(found, key=lambda f: (f[0], f[1]))], task, aside, source)

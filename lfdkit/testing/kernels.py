@@ -2,12 +2,13 @@
 
 Every kernel registered with lfdkit must pass :func:`check_kernel`::
 
-    from lfdkit.testing.kernels import check_kernel, check_registered_kernel
+    from lfdkit.testing import check_kernel, check_registered_kernel
 
     def test_my_kernel():
-        check_registered_kernel("my_kernel")              # builds {"type": "my_kernel"} (or the
+        check_kernel(CosineSpec(period=2.0))              # a spec object (or spec class, or mapping)
+        check_registered_kernel("cosine")                 # builds {"type": "cosine"} (or the
                                                           # spec class's ``contract_example``)
-        check_kernel(MyKernel(period=2.0))                # or on an instance
+        check_kernel(k, spec_roundtrip=False)             # a runtime Kernel made in Python
 
 The checks (each raises ``AssertionError`` with a message saying which):
 
@@ -16,8 +17,12 @@ The checks (each raises ``AssertionError`` with a message saying which):
 3. ``diag(X)`` equals the diagonal of ``K(X, X)``, and ``K(X2, X1) = K(X1, X2)^T``;
 4. autograd gradients of a random projection of ``K(X1, X2)`` with respect to every free
    raw hyperparameter match central finite differences;
-5. the spec round trip: ``to_spec()`` is JSON-serialisable, and ``lfdkit.build("kernel", spec)``
-   gives the same matrix and the same spec.
+5. the spec round trip: ``to_spec()`` is JSON-serialisable, its ``type`` is the spec's ``type``,
+   and rebuilding from it (through the spec class when a spec was given, else
+   ``lfdkit.build("kernel", spec)``) gives the same matrix and the same spec.
+
+A spec (object, class or mapping) is built first; its class then serves the round trip, so a
+plugin's kernel passes before its package is installed.
 
 Inputs come from ``kernel.example_inputs(n, rng)`` (override it for poses, integers or
 categories). A kernel whose spec needs children (sum, product, ...) gives its spec class a
@@ -95,18 +100,35 @@ def check_gradients(kernel: Kernel, X1: np.ndarray, X2: np.ndarray, rng: np.rand
     np.testing.assert_allclose(g, fd, rtol=rtol, atol=atol * scale, err_msg="autograd gradient != finite differences")
 
 
-def check_spec_roundtrip(kernel: Kernel, X: np.ndarray) -> None:
+def check_spec_roundtrip(kernel: Kernel, X: np.ndarray, spec_class: type | None = None) -> None:
     import lfdkit
 
     spec = kernel.to_spec()
     again = json.loads(json.dumps(spec))
-    built = lfdkit.build("kernel", again)
+    if spec_class is not None:
+        want = spec_class.type_name()
+        assert spec.get("type") == want, f"to_spec() has type {spec.get('type')!r}, the spec's type is {want!r}"
+        built = spec_class.model_validate(again).build()
+    else:
+        assert isinstance(spec.get("type"), str) and spec["type"], f"to_spec() has no type: {spec}"
+        built = lfdkit.build("kernel", again)
     assert built.to_spec() == spec, f"spec round trip changed the spec: {spec} -> {built.to_spec()}"
     np.testing.assert_allclose(built(X), kernel(X), rtol=1e-12, atol=1e-14, err_msg="rebuilt kernel differs")
 
 
-def check_kernel(kernel: Kernel, n: int = 12, seed: int = 0, spec_roundtrip: bool = True) -> None:
-    """Run every contract check on ``kernel`` (and on a copy with perturbed hyperparameters)."""
+def check_kernel(kernel: Any, n: int = 12, seed: int = 0, spec_roundtrip: bool = True) -> Kernel:
+    """Run every contract check on ``kernel`` (a runtime :class:`Kernel`, or a kernel spec object,
+    spec class or mapping, which is built first), and on a copy with perturbed
+    hyperparameters. Returns the kernel checked."""
+    spec_class: type | None = None
+    if not isinstance(kernel, Kernel):
+        from lfdkit.testing._common import as_spec
+
+        spec = as_spec("kernel", kernel)
+        spec_class = type(spec)
+        kernel = spec.build()
+        assert isinstance(kernel, Kernel), \
+            f"kernel {spec.type!r}: build() returned a {type(kernel).__name__}, not a lfdkit.plugin.Kernel"
     rng = np.random.default_rng(seed)
     for k in (kernel, _perturbed(kernel, rng)):
         X1 = k.example_inputs(n, rng)
@@ -116,16 +138,16 @@ def check_kernel(kernel: Kernel, n: int = 12, seed: int = 0, spec_roundtrip: boo
         check_diag(k, X1, X2)
         check_gradients(k, X1, X2, rng)
         if spec_roundtrip:
-            check_spec_roundtrip(k, X1)
+            check_spec_roundtrip(k, X1, spec_class)
+    return kernel
 
 
 def check_registered_kernel(name: str, mapping: dict[str, Any] | None = None, **kwargs: Any) -> None:
     """Build the registered kernel ``name`` (from ``mapping``, the spec class's
     ``contract_example``, or ``{"type": name}``) and run :func:`check_kernel` on it."""
-    import lfdkit
     from lfdkit.registry import get_registry
 
     if mapping is None:
         spec_cls = get_registry().get("kernel", name).spec_class
         mapping = dict(getattr(spec_cls, "contract_example", None) or {"type": name})
-    check_kernel(lfdkit.build("kernel", mapping), **kwargs)
+    check_kernel(mapping, **kwargs)

@@ -20,13 +20,21 @@ Fitting (Algorithm 4), per output, on the unique inputs ``x_i`` (``a_i`` replica
 3. a GP on ``z`` (constant prior mean ``mean(z)``, kernel ``k_z`` fitted by maximum likelihood,
    known noise variances ``Var(log v_i)``) gives ``mu_z, Sigma_z``; ``sigma_r^2 = exp(mu_z +
    Sigma_z / 2)``, the log-normal mean (6.56);
-4. the heteroscedastic GP on the data with ``K_r = sigma_r sigma_r^T * c`` (white ``c``: the
-   per-sample noise vector on the replication path of :class:`~lfdkit.policies.gp.GPPolicy`;
-   SE ``c``: an exact GP with the full ``O(N^3)`` noise matrix, correlated within each
-   demonstration; its kernel hyperparameters are fitted in the first iteration only);
+4. the heteroscedastic GP on the data with ``K_r = sigma_r sigma_r^T * c``. White ``c``: the
+   shared :class:`~lfdkit.gp.exact.ExactGP` on the n unique inputs with the replicate
+   statistics, as hetGP (Binois, Gramacy & Ludkovski 2018): targets ``ybar_i``, noise variances
+   ``lam_i / a_i`` with ``lam_i = sigma_r^2(x_i) + nugget``, plus the kernel-free
+   :func:`~lfdkit.gp.replication.replicated_lml_offset` of the within-replicate sums of squares
+   (thesis 6.110-6.112), so ``lml`` is that of all N samples; its kernel hyperparameters are
+   re-fitted in every iteration, warm-started from the previous iteration of the same output
+   (the first from step 1's fit, which made the restarts). ``replication: off`` (or a kernel with
+   index-dependent terms) fits the same model on all N samples. SE ``c``:
+   :class:`CorrelatedNoiseGP`, the shared ``ExactGP`` with the dense noise block, correlated
+   within each demonstration; its kernel hyperparameters are fitted in the first iteration only;
 5. repeat from 2 until the RMS change of the predictive mean at the training inputs is below
    ``tol_mean`` (relative to each output's std) and the RMS relative change of the predictive
-   standard deviation below ``tol_cov``, or ``max_iter`` iterations.
+   standard deviation below ``tol_cov``, or ``max_iter`` iterations. The log-variance GPs are
+   warm-started too (``z_restarts`` in the first iteration only).
 
 Why the bias correction, and which bias (derivation; issue 9): (6.54) feeds the current
 predictive variance ``sigma^2`` back into the estimate, ``v = 1/2 ((y - mu)^2 + sigma^2)``. With
@@ -73,7 +81,6 @@ import copy
 import math
 import time
 from dataclasses import dataclass
-from collections.abc import Mapping
 from functools import lru_cache
 from typing import Any
 
@@ -82,15 +89,21 @@ import scipy.special as sp
 import scipy.stats as st
 import torch
 
-from lfdkit.gp.exact import ExactGP
-from lfdkit.gp.linalg import cho_solve, logdet_from_cholesky, safe_cholesky, tri_solve
+from lfdkit.gp.exact import ExactGP, log_marginal_likelihood, posterior
+from lfdkit.gp.linalg import logdet_from_cholesky, safe_cholesky, tri_solve
 from lfdkit.gp.optimize import OptimResult, combine_results, maximize
-from lfdkit.persist import saves_input_schema
 from lfdkit.gp.params import DTYPE, Parameter
-from lfdkit.gp.replication import find_replicates
+from lfdkit.gp.replication import find_replicates, replicate_statistics, replicated_lml_offset
 from lfdkit.gp.threads import small_problem_threads
-from lfdkit.gp.scaling import standardise_outputs
-from lfdkit.policies.gp import GPPolicy, Prediction, fit_warnings, output_fit_info, summed_fit_info
+from lfdkit.policies.base import GPPolicyBase, add_noise_diag, as_2d, pack_raw, unpack_raw
+from lfdkit.policies.gp import (
+    GPPolicy,
+    Prediction,
+    fit_warnings,
+    output_fit_info,
+    summed_fit_info,
+    white_kernel_var,
+)
 from lfdkit.uncertainty.correlation import WhiteCorrelation
 
 LOG_2PI = float(np.log(2.0 * np.pi))
@@ -305,17 +318,6 @@ class MostLikelyHeteroscedastic:
         return spec
 
 
-def _raw(kernel: Any) -> np.ndarray:
-    return np.concatenate([p.get_raw() for _, p in kernel.named_parameters()] or [np.zeros(0)])
-
-
-def _set_raw(kernel: Any, raw: np.ndarray) -> None:
-    i = 0
-    for _, p in kernel.named_parameters():
-        p.set_raw(raw[i:i + p.size])
-        i += p.size
-
-
 def _default_groups(X: np.ndarray) -> np.ndarray:
     """Demonstration index per row: a new demonstration starts where input column 0 decreases."""
     starts = np.concatenate([[0], np.flatnonzero(np.diff(X[:, 0]) < 0) + 1])
@@ -336,132 +338,141 @@ def _shared_grid(X: np.ndarray, groups: np.ndarray) -> np.ndarray | None:
     return np.stack(rows)
 
 
-class _CorrelatedGP:
-    """Exact GP of one standardised output with correlated task noise and a white noise.
+class CorrelatedNoiseGP(ExactGP):
+    """The shared :class:`~lfdkit.gp.exact.ExactGP` of f for one standardised output under an
+    SE-correlated task noise (step 4 of Algorithm 4): a dense task-noise block ``S``
+    (``noise_cov``, thesis 6.43) plus the learnt white noise ``noise``. On a grid shared by ``K``
+    demonstrations it is the GP of the mean over demonstrations, ``Ky = K_f + (S + noise I) / K``,
+    plus the likelihood of each demonstration's deviations from that mean,
+    ``sum_k log N(y_k - ybar; 0, S + noise I) - n/2 log K`` (``offset``; the ``K - 1``
+    degeneracy of the deviations written out); otherwise (``K = 1``) the GP on all N samples
+    with the full block. ``log_marginal_likelihood`` is the exact log likelihood of all N samples
+    (differentiable in the kernel and the white noise); the posterior is the shared one.
 
-    Observations ``y_k = f + r_k + e_k`` of ``K`` demonstrations; ``r_k ~ N(0, S)`` (the task
-    noise block, correlated within a demonstration), ``e_k ~ N(0, noise I)`` (white observation
-    noise, learnt: sensor noise and tremor, which a smooth ``S`` cannot explain), so the noise
-    block is ``B = S + noise I``. On a shared grid (``K > 1``, ``Ydev`` the deviations of each
-    demonstration from the mean ``y``) the exact log likelihood is
-    ``log N(ybar; 0, K_f + B / K) - n/2 log K + sum_k log N(y_k - ybar; 0, B)`` (the second term
-    written without its ``K - 1`` degeneracy); with ``K = 1`` it is the plain likelihood with
-    the given (full) ``S``.
+    (The white correlation needs no subclass: its GP of f is a plain ``ExactGP`` on the unique
+    inputs with the replicate statistics, :meth:`HeteroscedasticGPPolicy._white_problem`.)
+
+    Attributes:
+        scale: ``K``: the white noise enters the averaged observations as ``noise / K``.
+        noise_cov: (n, n) tensor or ``None``.
+        offset: ``offset(noise) -> tensor`` or ``None``: the likelihood terms outside the GP.
+        result: the optimiser's result of the fit that set the hyperparameters (``None``: none).
     """
 
-    def __init__(self, kernel: Any, noise: Parameter):
-        self.kernel = kernel
-        self.noise = noise
-        #: the optimiser's result of the fit that set the hyperparameters (``None``: not optimised)
+    def __init__(self, kernel: Any, noise: Parameter | None):
+        super().__init__(kernel, noise=noise, replication="off")
+        self.scale = 1
+        self.noise_cov: torch.Tensor | None = None
+        self.offset: Any = None
         self.result: OptimResult | None = None
 
-    def set_data(self, X: np.ndarray, y: np.ndarray, S: np.ndarray, K: int = 1, Ydev: np.ndarray | None = None) -> None:
-        """Inputs X (n, d), targets y (n,) (the mean over the K demonstrations on a shared grid),
-        task-noise block S (n, n), and the deviations Ydev (K, n) of each demonstration when K > 1."""
-        self.X = torch.as_tensor(X, dtype=DTYPE)
-        self._y = torch.as_tensor(y, dtype=DTYPE)
-        self._S = torch.as_tensor(S, dtype=DTYPE)
-        self._K = int(K)
-        self._dev = None if Ydev is None or K < 2 else torch.as_tensor(Ydev, dtype=DTYPE)
+    def set_problem(self, X: np.ndarray, y: np.ndarray, noise_var: np.ndarray | None = None,
+                    noise_cov: np.ndarray | None = None, scale: int = 1, offset: Any = None) -> None:
+        """Inputs X (n, d), targets y (n,), fixed noise variances (n,), noise block (n, n)."""
+        self.set_data(X, y, noise_var=noise_var)
+        self.scale = int(scale)
+        self.noise_cov = None if noise_cov is None else torch.as_tensor(noise_cov, dtype=DTYPE)
+        self.offset = offset
 
-    def parameters(self) -> list[Parameter]:
-        """The free parameters: the kernel's, then the white noise (if free)."""
-        return self.kernel.parameters() + ([] if self.noise.fixed else [self.noise])
+    def noise_vector(self) -> torch.Tensor:
+        """(n,) ``noise / scale + noise_var``, differentiable in the white noise."""
+        assert self.X is not None
+        r = torch.zeros(self.X.shape[0], dtype=DTYPE)
+        if self.noise is not None:
+            r = r + self.noise.value / self.scale
+        if self.noise_var is not None:
+            r = r + self.noise_var
+        return r
 
     def log_marginal_likelihood(self) -> torch.Tensor:
-        """The exact log likelihood of the class docstring (differentiable)."""
-        n, K, y = self.X.shape[0], self._K, self._y
-        B = self._S + self.noise.value * torch.eye(n, dtype=DTYPE)
-        L = safe_cholesky(self.kernel.K(self.X) + B / K, what="K + K_r")
-        a = cho_solve(L, y)
-        out = -0.5 * (y @ a + logdet_from_cholesky(L) + n * LOG_2PI + n * math.log(K))
-        if self._dev is not None:
-            LB = safe_cholesky(B, what="K_r block")
-            V = tri_solve(LB, self._dev.T)
-            out = out - 0.5 * ((V * V).sum() + (K - 1) * (logdet_from_cholesky(LB) + n * LOG_2PI))
-        return out
+        """The exact log likelihood of all N samples (see the class docstring)."""
+        out = log_marginal_likelihood(self.kernel, self.X, self.y, self.noise_vector(), None, what="K + K_r",
+                                      noise_cov=self.noise_cov)
+        return out if self.offset is None else out + self.offset(self.noise)
 
-    def log_prior(self) -> torch.Tensor:
-        out = self.kernel.log_prior()
-        if not self.noise.fixed:
-            out = out + self.noise.log_prior()
-        return out
-
-    def objective(self) -> torch.Tensor:
-        """log likelihood + log prior (what the optimiser maximises)."""
-        return self.log_marginal_likelihood() + self.log_prior()
-
-    def fit(self, X: np.ndarray, y: np.ndarray, S: np.ndarray, optimize: bool, restarts: int,
-            rng: np.random.Generator, maxiter: int, K: int = 1, Ydev: np.ndarray | None = None) -> float:
-        """Set the data, optimise the hyperparameters (if ``optimize``; the result in
-        :attr:`result`), factorise; returns the objective at the end point."""
-        self.set_data(X, y, S, K, Ydev)
-        if optimize:
-            self.result = maximize(self.objective, self.parameters(), restarts=restarts, seed=rng, maxiter=maxiter)
-        with torch.no_grad():
-            eye = torch.eye(self.X.shape[0], dtype=DTYPE)
-            self.L = safe_cholesky(self.kernel.K(self.X) + (self._S + self.noise.value * eye) / K, what="K + K_r")
-            self.alpha = cho_solve(self.L, self._y)
-            return float(self.objective())
-
-    def predict(self, Xs: np.ndarray, full_cov: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        with torch.no_grad():
-            Xs_t = torch.as_tensor(Xs, dtype=DTYPE)
-            Ks = self.kernel.K(self.X, Xs_t)
-            mean = (Ks.T @ self.alpha).numpy()
-            V = tri_solve(self.L, Ks)
-            if full_cov:
-                cov = (self.kernel.K(Xs_t) - V.T @ V).numpy()
-                return mean, np.clip(np.diagonal(cov), 0.0, None).copy(), cov
-            var = (self.kernel.Kdiag(Xs_t) - (V * V).sum(0)).clamp_min(0.0).numpy()
-            return mean, var, None
+    def fit_posterior(self) -> Any:
+        self._post = posterior(self.kernel, self.X, self.y, self.noise_vector(), None, what="K + K_r",
+                               noise_cov=self.noise_cov)
+        return self._post
 
 
-class HeteroscedasticGPPolicy:
+def _deviation_term(S: np.ndarray, dev: np.ndarray) -> Any:
+    """``offset(noise)`` of the shared-grid SE problem: the log likelihood of the deviations
+    ``dev`` (K, n) of each demonstration from the mean under ``B = S + noise I``, without the
+    ``K - 1`` degeneracy, and ``-n/2 log K`` (:class:`CorrelatedNoiseGP`)."""
+    St = torch.as_tensor(S, dtype=DTYPE)
+    D = torch.as_tensor(dev, dtype=DTYPE).T
+    K, n = dev.shape
+    eye = torch.eye(n, dtype=DTYPE)
+
+    def offset(noise: Parameter) -> torch.Tensor:
+        LB = safe_cholesky(St + noise.value * eye, what="K_r block")
+        V = tri_solve(LB, D)
+        return -0.5 * ((V * V).sum() + (K - 1) * (logdet_from_cholesky(LB) + n * LOG_2PI) + n * math.log(K))
+
+    return offset
+
+
+class HeteroscedasticGPPolicy(GPPolicyBase):
     """GP policy whose task uncertainty sigma_r^2(x) is learnt by Algorithm 4.
+
+    Built on the shared GP stack: :class:`~lfdkit.policies.base.GPPolicyBase` (settings, data,
+    scaling, queries, save/load), :class:`~lfdkit.policies.gp.GPPolicy` for step 1,
+    :class:`~lfdkit.gp.exact.ExactGP` for the log-variance GPs and (as :class:`CorrelatedNoiseGP`) the
+    GPs of f, :func:`~lfdkit.gp.optimize.maximize` for every hyperparameter fit.
 
     Args:
         base: the (unfitted) :class:`GPPolicy` giving the kernel of f and the fit settings
-            (``optimize``, ``restarts``, ``normalize_y``, ``replication``, ``seed``, ``maxiter``).
+            (``optimize``, ``restarts``, ``normalize_y``, ``replication``, ``seed``, ``maxiter``,
+            ``noise`` and its bounds).
         model: the :class:`MostLikelyHeteroscedastic` configuration.
 
     ``fit(X, Y, groups=None)``; ``predict(Xs, full_cov=False)`` -> :class:`HeteroscedasticPrediction`;
     ``noise_sd(Xs)`` -> (n*, m) learnt sigma_r; ``policy(Xs)`` -> mean. ``fit_info`` records the
-    iterations and the convergence of each.
+    iterations and the convergence of each. ``gps``: the GP of f of each output (an ``ExactGP``
+    on the unique inputs with the white correlation, a :class:`CorrelatedNoiseGP` with the SE one).
     """
 
     type_name = "gp"
+    _label = "HeteroscedasticGPPolicy"
+    #: ``fit(X, Y, groups=)``: the demonstration of each row (lfdkit.contracts.Policy)
+    takes_groups = True
 
     def __init__(self, base: GPPolicy, model: MostLikelyHeteroscedastic):
+        super().__init__(base.optimize, base.restarts, base.normalize_y, base.replication, base.seed,
+                         base.maxiter, base.noise_bounds, base.noise_fixed)
         self.base = base
         self.model = model
-        self.fit_info: dict[str, Any] = {}
-        self._fitted = False
+        self.gps: list[ExactGP] = []
+        #: per output: the optimiser's result of the last fit of f (``None``: not optimised) and the
+        #: kernel-free part of its log likelihood (:func:`replicated_lml_offset`; 0 on all samples)
+        self._mean_results: list[OptimResult | None] = []
+        self._lml_offset: list[float] = []
+        self._zgps: list[ExactGP] = []
+        self._zbar: list[float] = []
+        self._z_results: list[OptimResult | None] = []
 
     # ------------------------------------------------------------------ helpers
-    def _gp_policy(self, noise: float, noise_fixed: bool, kernel: Any = None, restarts: int | None = None) -> GPPolicy:
+    def _homoscedastic(self) -> GPPolicy:
+        """Step 1's standard GP: the base policy's settings, on a copy of its kernel."""
         b = self.base
-        return GPPolicy(kernel=(kernel or b.kernel).copy(), noise=noise, optimize=b.optimize,
-                        restarts=b.restarts if restarts is None else restarts,
-                        normalize_y=b.normalize_y, replication=b.replication, seed=b.seed,
-                        maxiter=b.maxiter, noise_bounds=(min(noise, 1e-9), 1e5) if noise_fixed else b.noise_bounds,
-                        noise_fixed=noise_fixed or b.noise_fixed)
+        return GPPolicy(kernel=b.kernel.copy(), noise=b.noise, optimize=b.optimize, restarts=b.restarts,
+                        normalize_y=b.normalize_y, replication=b.replication, seed=b.seed, maxiter=b.maxiter,
+                        noise_bounds=b.noise_bounds, noise_fixed=b.noise_fixed)
 
     @property
-    def is_fitted(self) -> bool:
-        return self._fitted
+    def _unique_path(self) -> bool:
+        """Whether the white-correlation GPs of f work on the unique inputs (replicate statistics)."""
+        return self.replication == "auto" and not self.base.kernel.depends_on_index
 
     @property
-    def input_dim(self) -> int:
-        return int(self._X.shape[1]) if self._fitted else 0
-
-    @property
-    def output_dim(self) -> int:
-        return int(self._Y.shape[1]) if self._fitted else 0
+    def _a_u(self) -> np.ndarray:
+        """(n,) replicate counts a_i of the unique training inputs (float64)."""
+        return self._reps.counts.astype(np.float64)
 
     # ---------------------------------------------------------------------- fit
     def fit(self, X: np.ndarray, Y: np.ndarray, groups: np.ndarray | None = None) -> "HeteroscedasticGPPolicy":
-        """Fit on X (N, d), Y (N, m).
+        """Fit on X (N, d), Y (N, m) by Algorithm 4 (module docstring).
 
         Args:
             groups: (N,) demonstration index of each row (``Dataset.groups()``); the SE-correlated
@@ -469,103 +480,109 @@ class HeteroscedasticGPPolicy:
                 demonstration starts wherever input column 0 decreases.
         """
         t0 = time.perf_counter()
-        X = np.asarray(X, dtype=np.float64)
-        X = X[:, None] if X.ndim == 1 else X
-        Y = np.asarray(Y, dtype=np.float64)
-        Y = Y[:, None] if Y.ndim == 1 else Y
+        X, Y = as_2d(X, "X"), as_2d(Y, "Y")
         if X.shape[0] != Y.shape[0]:
             raise ValueError(f"X has {X.shape[0]} rows but Y has {Y.shape[0]}")
         N, m = Y.shape
-        self._X, self._Y = X, Y
+        self._X, self._Y, self._noise_var = X, Y, None
         self._groups = _default_groups(X) if groups is None else np.asarray(groups).reshape(-1)
         if self._groups.shape[0] != N:
             raise ValueError(f"groups has {self._groups.shape[0]} entries, expected {N}")
-        reps = find_replicates(X)
-        self._reps = reps
-        Xu, inv, counts = reps.unique, reps.inverse, reps.counts
-        # scale-aware, as the GP policies (an output whose variances float64 cannot hold: DataError)
-        self._y_mean, self._y_std = standardise_outputs(Y, self.base.normalize_y)
-        rng = np.random.default_rng(self.base.seed)
-        self._zgps, self._white, self._corr_gps, self._corr_gps_prev = [], None, None, None
-
+        self._reps = reps = find_replicates(X)
+        self._set_scaling(Y)  # scale-aware (an output whose variances float64 cannot hold: DataError)
+        rng = np.random.default_rng(self.seed)
+        self.gps, self._zgps, self._z_results, self._mean_results = [], [], [], []
+        white = self.model.correlation.is_white
         # small matrices: threads only cost time (the SE correlation factorises all N samples)
-        with small_problem_threads(reps.n if self.model.correlation.is_white else N):
-            # step 1: a standard GP
-            hom = self._gp_policy(self.base.noise, False).fit(X, Y)
-            self._hom = hom  # its fitted kernels start the heteroscedastic fits
-            p = hom.predict(Xu)
+        with small_problem_threads(reps.n if white else N):
+            hom = self._homoscedastic().fit(X, Y)  # step 1: a standard GP
+            p = hom.predict(reps.unique)
             mu, var = p.mean, p.var
-            nu = np.maximum(counts - 1, 1).astype(np.float64)
-            self._nu_u = nu
-            self._a_u = counts.astype(np.float64)
             history = []
             converged = False
             for it in range(self.model.max_iter):
-                sr2_u = self._fit_log_variance(Xu, inv, counts, nu, mu, var, rng)
-                self._fit_mean(X, Y, sr2_u[inv], rng)
-                p = self._predict_gauss(Xu)
-                mu_new, var_new = p.mean, p.var
-                dm = float(np.max(np.sqrt(np.mean((mu_new - mu) ** 2, 0)) / self._y_std))
-                ds = float(np.max(np.sqrt(np.mean((np.sqrt(var_new) - np.sqrt(var)) ** 2, 0))
-                                  / np.sqrt(np.mean(var, 0))))
+                sr2_u = self._fit_log_variance(mu, var, rng)  # steps 2-3
+                self._sr2_train = sr2_u[reps.inverse]
+                if white:  # step 4
+                    self._fit_mean_white(sr2_u, hom, rng)
+                else:
+                    self._fit_mean_correlated(self._sr2_train, hom, rng)
+                p = self._predict_gauss(reps.unique)
+                dm, ds = self._change(p, mu, var)
                 history.append({"iteration": it + 1, "mean_change": dm, "sd_change": ds})
-                mu, var = mu_new, var_new
-                if dm < self.model.tol_mean and ds < self.model.tol_cov:
+                mu, var = p.mean, p.var
+                if dm < self.model.tol_mean and ds < self.model.tol_cov:  # step 5
                     converged = True
                     break
-        self._fitted = True
         outputs = self._output_fit_info(len(history))
-        self.fit_info = {"N": N, "n_unique": reps.n, "n_snapped": reps.snapped, "iterations": len(history), "converged": converged,
-                         "history": history, "optimized": self.base.optimize,
-                         **summed_fit_info([o["mean_gp"] for o in outputs]), "outputs": outputs,
-                         "fit_time_s": time.perf_counter() - t0,
-                         "correlation": self.model.correlation.to_spec(),
-                         **self._predictive_info()}
+        self.fit_info = {"N": N, "n_unique": reps.n, "n_snapped": reps.snapped, "replication_tol": reps.tol,
+                         "iterations": len(history), "converged": converged, "history": history,
+                         "optimized": self.optimize, **summed_fit_info([o["mean_gp"] for o in outputs]),
+                         "outputs": outputs, "fit_time_s": time.perf_counter() - t0,
+                         "correlation": self.model.correlation.to_spec(), **self._predictive_info()}
         self.fit_info["warnings"] = fit_warnings(self.fit_info)  # hyperparameters at a bound
         return self
+
+    def _change(self, p: Prediction, mu: np.ndarray, var: np.ndarray) -> tuple[float, float]:
+        """Step 5's measures between the predictive ``p`` and ``mu``, ``var`` (n, m) at the unique
+        inputs: the largest over outputs of the RMS change of the mean relative to the output's
+        std, and of the RMS change of the predictive sd relative to the RMS sd."""
+        dm = float(np.max(np.sqrt(np.mean((p.mean - mu) ** 2, 0)) / self._y_std))
+        ds = float(np.max(np.sqrt(np.mean((np.sqrt(p.var) - np.sqrt(var)) ** 2, 0)) / np.sqrt(np.mean(var, 0))))
+        return dm, ds
 
     def _predictive_info(self) -> dict[str, Any]:
         """fit_info entries: the predictive used (``predictive``), why (``predictive_reason``) and
         the share of the samples at replicated inputs (``replicated_fraction``)."""
-        mode, reason = predictive_choice(self._a_u, self.model.predictive, self.model.dof)
         a = self._a_u
+        mode, reason = predictive_choice(a, self.model.predictive, self.model.dof)
         return {"predictive": mode, "predictive_reason": reason,
                 "replicated_fraction": float(a[a >= 2].sum() / a.sum())}
 
     def _output_fit_info(self, iterations: int) -> list[dict[str, Any]]:
         """Per output, the fit info of :func:`lfdkit.policies.gp.output_fit_info` (optimiser
-        convergence, log marginal likelihood, learnt kernel and noise) of the final GP of f
-        (``mean_gp``, standardised units; with the SE correlation the white noise is the learnt
-        ``noise``) and of the log-variance GP on z (``noise_gp``, its prior mean ``prior_mean``;
-        its noise is the known ``Var(log v_i)``, ``None`` here, or learnt with
-        ``bias_correction=False``). ``optimized_in_iteration``: the iteration whose optimisation
-        the convergence fields describe (the mean GP's hyperparameters are refitted in every
-        iteration with the white correlation, in the first only with the SE one)."""
+        convergence, log marginal likelihood of all N samples, learnt kernel and noise) of the
+        final GP of f (``mean_gp``, standardised units; with the white correlation ``noise`` is the
+        fixed ``nugget``, with the SE correlation the learnt white noise) and of the log-variance
+        GP on z (``noise_gp``, its prior mean ``prior_mean``; its noise is the known
+        ``Var(log v_i)``, ``None`` here, or learnt with ``bias_correction=False``).
+        ``optimized_in_iteration``: the iteration whose optimisation the convergence fields
+        describe (the GP of f is refitted, warm-started, in every iteration with the white
+        correlation, in the first only with the SE one)."""
         outputs = []
-        for j, zinfo in enumerate(self._zinfo):
-            if self._white is not None:
-                mean = dict(self._white.fit_info["outputs"][j])
-                mean["optimized_in_iteration"] = iterations if self.base.optimize else None
+        white = self.model.correlation.is_white
+        for j, gp in enumerate(self.gps):
+            zinfo = {**output_fit_info(self._zgps[j], self._z_results[j]), "prior_mean": self._zbar[j]}
+            if white:
+                mean = output_fit_info(gp, self._mean_results[j])
+                for key in ("lml", "log_posterior"):  # of all N samples (the replicate statistics' part)
+                    if key in mean:
+                        mean[key] += self._lml_offset[j]
+                mean["noise"] = self.model.nugget
+                mean["optimized_in_iteration"] = iterations if self.optimize else None
             else:
-                gp = self._corr_gps[j]
                 mean = output_fit_info(gp, gp.result)
                 mean["optimized_in_iteration"] = 1 if gp.result is not None else None
-            noise = dict(zinfo, optimized_in_iteration=iterations)
-            outputs.append({"mean_gp": mean, "noise_gp": noise})
+            outputs.append({"mean_gp": mean, "noise_gp": dict(zinfo, optimized_in_iteration=iterations)})
         return outputs
 
-    def _fit_log_variance(self, Xu, inv, counts, nu, mu, var, rng) -> np.ndarray:
-        """Steps 2-3: z = log v (6.54), a GP on z, sigma_r^2 = exp(mu_z + var_z / 2) (6.56)."""
-        Y = self._Y
+    def _fit_log_variance(self, mu: np.ndarray, var: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Steps 2-3 on the n unique inputs: z = log v (6.54) from the replicate statistics, a GP
+        on z, sigma_r^2 = exp(mu_z + var_z / 2) (6.56); ``mu``, ``var`` (n, m) the current
+        predictive at the unique inputs. Returns sigma_r^2 (n, m), data units. Each log-variance
+        GP starts from the previous iteration's kernel (no restarts after the first)."""
+        Y, reps = self._Y, self._reps
+        Xu, inv, counts = reps.unique, reps.inverse, reps.counts
         n, m = mu.shape
+        nu = np.maximum(counts - 1, 1).astype(np.float64)
         sr2 = np.empty((n, m))
-        prev = getattr(self, "_zgps", None)
-        self._zgps, self._zbar, self._zinfo = [], [], []
+        prev = self._zgps
+        self._zgps, self._zbar, self._z_results = [], [], []
         for j in range(m):
-            # warm start: after the first iteration, from the previous log-variance kernel
             kz = prev[j].kernel.copy() if prev else self.model.z_kernel()
             restarts = 0 if prev else self.model.z_restarts
-            r2 = np.bincount(inv, (Y[:, j] - mu[inv, j]) ** 2, minlength=n) / counts
+            ybar, ss = replicate_statistics(Y[:, j], reps)
+            r2 = (ss + counts * (ybar - mu[:, j]) ** 2) / counts  # mean_j (y_ij - mu_i)^2
             if self.model.bias_correction and self.model.correlation.is_white:
                 # (6.54) with the squared residuals averaged over the replicates of each input
                 v = 0.5 * (r2 + var[:, j])
@@ -576,13 +593,10 @@ class HeteroscedasticGPPolicy:
                 # when mu = ybar, without feeding the smoothed mean back into the variance, which
                 # makes the iteration oscillate with correlated noise); the learnt white noise is
                 # modelled apart and removed
-                ybar = np.bincount(inv, Y[:, j], minlength=n) / counts
-                s2 = np.bincount(inv, (Y[:, j] - ybar[inv]) ** 2, minlength=n) / np.maximum(counts - 1, 1)
                 rep = counts >= 2
-                v = np.where(rep, s2, 0.5 * (r2 + var[:, j]))
-                if getattr(self, "_corr_gps", None):
-                    white = float(self._corr_gps[j].noise.numpy()) * self._y_std[j] ** 2
-                    v = np.maximum(v - white, 0.05 * v)
+                v = np.where(rep, ss / np.maximum(counts - 1, 1), 0.5 * (r2 + var[:, j]))
+                if self.gps:
+                    v = np.maximum(v - float(self.gps[j].noise.numpy()) * self._y_std[j] ** 2, 0.05 * v)
                 moments = np.array([_sample_log_variance_moments(float(a)) if r else log_variance_moments(1.0)
                                     for a, r in zip(nu, rep)])
             if self.model.bias_correction:
@@ -592,115 +606,138 @@ class HeteroscedasticGPPolicy:
                 zbar = float(np.mean(z))
                 gp.set_data(Xu, z - zbar, noise_var=moments[:, 1])
             else:  # textbook: one z per sample, homoscedastic noise on z learnt
-                r2 = (Y[:, j] - mu[inv, j]) ** 2
-                z = np.log(np.maximum(0.5 * (r2 + var[inv, j]), 1e-300))
+                z = np.log(np.maximum(0.5 * ((Y[:, j] - mu[inv, j]) ** 2 + var[inv, j]), 1e-300))
                 gp = ExactGP(kz, noise=Parameter(0.5), replication="auto")
                 zbar = float(np.mean(z))
                 gp.set_data(self._X, z - zbar)
-            res = maximize(gp.objective, gp.parameters(), restarts=restarts, seed=rng)
+            res = maximize(gp.objective, gp.parameters(), restarts=restarts, seed=rng,
+                           value_and_grad=gp.value_and_grad)
+            self._z_results.append(res)
             gp.fit_posterior()
             lp = gp.predict(Xu)
             sr2[:, j] = np.exp(lp.mean + zbar + 0.5 * lp.var)
             self._zgps.append(gp)
             self._zbar.append(zbar)
-            self._zinfo.append({**output_fit_info(gp, res), "prior_mean": zbar})
         return sr2
 
-    def _fit_mean(self, X, Y, sr2, rng, kernels: list | None = None) -> None:
-        """Step 4: the heteroscedastic GP with K_r = sigma_r sigma_r^T c.
+    # ------------------------------------------------------- step 4: the GP of f
+    def _white_problem(self, j: int, sr2_u: np.ndarray) -> tuple[dict[str, Any], float]:
+        """``ExactGP.set_data`` arguments of output j, white correlation, and the kernel-free part of
+        the log likelihood (``sr2_u`` (n,) sigma_r^2 at the unique inputs): per sample the
+        noise variance ``lam = nugget + sigma_r^2 / std^2`` (standardised units); on the unique
+        inputs with the replicate statistics (``replication: auto``, thesis 6.110-6.112) or on all
+        N samples (``replication: off``, or a kernel with index-dependent terms)."""
+        ys = (self._Y[:, j] - self._y_mean[j]) / self._y_std[j]
+        lam = self.model.nugget + sr2_u / self._y_std[j] ** 2
+        reps = self._reps
+        if self._unique_path:
+            ybar, ss = replicate_statistics(ys, reps)
+            a = self._a_u
+            c = replicated_lml_offset(ss, a, lam)
+            return {"X": reps.unique, "y": ybar, "noise_var": lam / a}, c
+        return {"X": self._X, "y": ys, "noise_var": lam[reps.inverse]}, 0.0
 
-        ``kernels``: restore these fitted kernels of f (one per output) without optimising.
-        """
-        corr = self.model.correlation
-        self._sr2_train = sr2
-        if kernels is not None:
-            self._restore_mean(X, Y, sr2, kernels)
-            return
-        if corr.is_white:
-            # warm start after the first iteration: previous kernel of output 0, no restarts
-            prev = getattr(self, "_white", None)
-            kernel = (prev if prev is not None else self._hom).gps[0].kernel
-            self._white = self._gp_policy(self.model.nugget, True, kernel=kernel,
-                                          restarts=0 if prev is not None else None).fit(X, Y, noise_var=sr2)
-            self._corr_gps = None
-            return
-        self._white = None
-        prev = getattr(self, "_corr_gps_prev", None)
-        self._corr_gps = []
-        for j in range(Y.shape[1]):
-            Xf, ys, S, K, Ydev = self._correlated_problem(X, Y, sr2, j)
-            if prev:
-                # the O(N^3) path: hyperparameters of f (and the white noise) are fitted in the
-                # first iteration only
-                gp = _CorrelatedGP(prev[j].kernel, prev[j].noise)
-                gp.fit(Xf, ys, S, False, 0, rng, self.base.maxiter, K, Ydev)
-                gp.result = prev[j].result  # how its hyperparameters were found (first iteration)
-            else:
-                # first iteration: start from the homoscedastic fit and from the given kernel
-                # (the likelihood is multimodal: a vanishing lengthscale can be a local optimum)
-                cands, values = [], []
-                for start in (self._hom.gps[j].kernel, self.base.kernel):
-                    cand = _CorrelatedGP(start.copy(), self._white_noise_parameter())
-                    values.append(cand.fit(Xf, ys, S, self.base.optimize, self.base.restarts, rng,
-                                           self.base.maxiter, K, Ydev))
-                    cands.append(cand)
-                    if not self.base.optimize:
-                        break
-                best = int(np.argmax(values))
-                gp = cands[best]
-                if self.base.optimize:  # the convergence of the kept fit, the starts of both
-                    gp.result = combine_results([c.result for c in cands], best)
-            self._corr_gps.append(gp)
-        self._corr_gps_prev = self._corr_gps
+    def _fit_mean_white(self, sr2_u: np.ndarray, hom: GPPolicy, rng: np.random.Generator) -> None:
+        """Step 4, white correlation: per output, the GP of f under the noise ``sigma_r^2 +
+        nugget``, its hyperparameters re-optimised in every iteration from where the previous
+        iteration (the first: the standard GP of step 1, which made the restarts) left them."""
+        if not self.gps:
+            self.gps = [ExactGP(g.kernel.copy(), noise=None, replication="off") for g in hom.gps]
+            self._mean_results = [None] * len(self.gps)
+        self._lml_offset = []
+        for j, gp in enumerate(self.gps):
+            data, offset = self._white_problem(j, sr2_u[:, j])
+            gp.set_data(**data)
+            if self.optimize:
+                self._mean_results[j] = maximize(gp.objective, gp.parameters(), restarts=0, seed=rng,
+                                                 maxiter=self.maxiter, value_and_grad=gp.value_and_grad)
+            gp.fit_posterior()
+            self._lml_offset.append(offset)
 
-    def _white_noise_parameter(self) -> Parameter:
-        b = self.base
-        return Parameter(b.noise, bounds=b.noise_bounds, fixed=b.noise_fixed)
-
-    def _restore_mean(self, X, Y, sr2, kernels: list, noises: list | None = None) -> None:
-        if self.model.correlation.is_white:
-            b = self.base
-            pol = GPPolicy(kernel=kernels[0].copy(), noise=self.model.nugget, optimize=False,
-                           normalize_y=b.normalize_y, replication=b.replication,
-                           noise_bounds=(min(self.model.nugget, 1e-9), 1e5), noise_fixed=True)
-            pol.fit(X, Y, noise_var=sr2)
-            for j, k in enumerate(kernels):  # per-output kernels, refactorised
-                pol.gps[j].kernel = k
-                pol.gps[j].fit_posterior()
-            self._white = pol
-            return
-        self._corr_gps = []
-        for j, k in enumerate(kernels):
-            Xf, ys, S, K, Ydev = self._correlated_problem(X, Y, sr2, j)
-            gp = _CorrelatedGP(k, noises[j])
-            gp.fit(Xf, ys, S, False, 0, np.random.default_rng(0), 1, K, Ydev)
-            self._corr_gps.append(gp)
-
-    def _correlated_problem(self, X, Y, sr2, j):
-        """(inputs, targets, task-noise block S, K, deviations) of the SE-correlated GP of output j.
+    def _correlated_problem(self, j: int, sr2: np.ndarray) -> dict[str, Any]:
+        """:meth:`CorrelatedNoiseGP.set_problem` arguments of output j, SE correlation (``sr2`` (N,)
+        sigma_r^2 at the samples).
 
         When every demonstration has the same input grid (e.g. after alignment), the noise of each
-        of the K demonstrations is the same block ``S = K_r,grid`` (+ white noise), and the GP on
-        all N samples is computed exactly on the grid (``O(n^3)`` instead of ``O(N^3)``): target
-        the mean over demonstrations, plus the within-demonstration scatter in the likelihood.
-        Otherwise the full N x N matrix, correlated within each demonstration.
+        of the K demonstrations is the same block ``S = K_r,grid``, and the GP on all N samples is
+        computed exactly on the grid (``O(n^3)`` instead of ``O(N^3)``): target the mean over
+        demonstrations, plus the within-demonstration scatter in the likelihood. Otherwise the full
+        N x N matrix, correlated within each demonstration.
         """
-        corr = self.model.correlation
-        ys = (Y[:, j] - self._y_mean[j]) / self._y_std[j]
-        s = np.sqrt(sr2[:, j]) / self._y_std[j]
+        corr, X = self.model.correlation, self._X
+        ys = (self._Y[:, j] - self._y_mean[j]) / self._y_std[j]
+        s = np.sqrt(sr2) / self._y_std[j]
         grid = _shared_grid(X, self._groups)
         if grid is not None:
-            Xg = X[grid[0]]
-            sg = s[grid[0]]
-            Yk = ys[grid]
+            Xg, sg, Yk = X[grid[0]], s[grid[0]], ys[grid]
+            K = grid.shape[0]
             ybar = Yk.mean(axis=0)
-            return Xg, ybar, sg[:, None] * sg[None, :] * corr(Xg), grid.shape[0], Yk - ybar
+            S = sg[:, None] * sg[None, :] * corr(Xg)
+            return {"X": Xg, "y": ybar, "noise_cov": S / K, "scale": K, "offset": _deviation_term(S, Yk - ybar)}
         same = self._groups[:, None] == self._groups[None, :]
-        return X, ys, s[:, None] * s[None, :] * corr(X) * same, 1, None
+        return {"X": X, "y": ys, "noise_cov": s[:, None] * s[None, :] * corr(X) * same}
+
+    def _fit_mean_correlated(self, sr2: np.ndarray, hom: GPPolicy, rng: np.random.Generator) -> None:
+        """Step 4, SE correlation (``sr2`` (N, m) sigma_r^2 at the samples): the hyperparameters of f and the white noise are fitted in the
+        first iteration only, from the standard GP's kernel and from the given kernel (the
+        likelihood is multimodal: a vanishing lengthscale can be a local optimum), each with the
+        policy's restarts; later iterations refactorise with the new task noise."""
+        if self.gps:
+            for j, gp in enumerate(self.gps):
+                gp.set_problem(**self._correlated_problem(j, sr2[:, j]))
+                gp.fit_posterior()
+            return
+        for j in range(self._Y.shape[1]):
+            problem = self._correlated_problem(j, sr2[:, j])
+            cands, values = [], []
+            for start in (hom.gps[j].kernel, self.base.kernel):
+                cand = CorrelatedNoiseGP(start.copy(), self._new_noise(self.base.noise))
+                cand.set_problem(**problem)
+                if self.optimize:
+                    cand.result = maximize(cand.objective, cand.parameters(), restarts=self.restarts, seed=rng,
+                                           maxiter=self.maxiter)
+                cand.fit_posterior()
+                with torch.no_grad():
+                    values.append(float(cand.objective()))
+                cands.append(cand)
+                if not self.optimize:
+                    break
+            best = int(np.argmax(values))
+            gp = cands[best]
+            if self.optimize:  # the convergence of the kept fit, the starts of both
+                gp.result = combine_results([c.result for c in cands], best)
+            self.gps.append(gp)
+
+    def _check_task_variance(self, where: str) -> None:
+        """A restored log-variance model must give task variances (6.56) that are finite and > 0 at
+        the training inputs and under its prior (far from them): a :class:`DataError` naming the
+        file otherwise (e.g. edited ``z_y_j`` or ``z_mean``, which would predict infinite variances)."""
+        from lfdkit.errors import DataError
+
+        Xu = self._reps.unique
+        mz, vz = self.log_task_variance(Xu)
+        with torch.no_grad():
+            prior = np.array([[zbar + 0.5 * float(gp.kernel.Kdiag(torch.as_tensor(Xu[:1])).max())]
+                              for zbar, gp in zip(self._zbar, self._zgps)])
+        with np.errstate(all="ignore"):
+            tv = np.exp(np.concatenate([(mz + 0.5 * vz).reshape(-1), prior.reshape(-1)]))
+        if not (np.isfinite(tv).all() and (tv > 0).all()):
+            raise DataError(f"{where}: the saved log-variance GPs ('z_X_j', 'z_y_j', 'z_raw_kernel_j', 'z_mean') "
+                            "give task variances that are not finite and > 0")
+
+    def log_marginal_likelihood(self, output: int | None = None) -> float:
+        """The log likelihood of all N training samples under the fitted model of f and task noise
+        (standardised units), summed over the outputs or of one ``output``."""
+        def one(j: int) -> float:
+            offset = self._lml_offset[j] if self.model.correlation.is_white else 0.0
+            return float(self.gps[j].log_marginal_likelihood()) + offset
+
+        with torch.no_grad():
+            return one(output) if output is not None else float(sum(one(j) for j in range(len(self.gps))))
 
     # ------------------------------------------------------------------ predict
     def log_task_variance(self, Xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(n*, m) mean and variance of the z-GP posterior of log sigma_r^2 at Xs."""
+        """(n*, m) mean and variance of the z-GP posterior of log sigma_r^2 at Xs (n*, d)."""
         Xs = np.asarray(Xs, dtype=np.float64)
         Xs = Xs[:, None] if Xs.ndim == 1 else Xs
         mz = np.empty((Xs.shape[0], len(self._zgps)))
@@ -716,61 +753,58 @@ class HeteroscedasticGPPolicy:
         mz, vz = self.log_task_variance(Xs)
         return np.sqrt(np.exp(mz + 0.5 * vz))
 
-    def _predict_gauss(self, Xs: np.ndarray, full_cov: bool = False) -> Prediction:
-        Xs = np.asarray(Xs, dtype=np.float64)
-        Xs = Xs[:, None] if Xs.ndim == 1 else Xs
-        mz, vz = self.log_task_variance(Xs)
+    def _predict_gauss(self, Xs: np.ndarray, full_cov: bool = False,
+                       log_var: tuple[np.ndarray, np.ndarray] | None = None) -> Prediction:
+        """The Gaussian predictive (6.41)-(6.42) at checked inputs Xs (n*, d), data units."""
+        mz, vz = self.log_task_variance(Xs) if log_var is None else log_var
         sr2 = np.exp(mz + 0.5 * vz)
-        if self._white is not None:
-            return self._white.predict(Xs, full_cov=full_cov, noise_var=sr2)
-        ns, m = Xs.shape[0], len(self._corr_gps)
-        mean = np.empty((ns, m))
-        lvar = np.empty((ns, m))
-        nvar = np.empty((ns, m))
-        wvar = np.empty((ns, m))
+        white_corr = self.model.correlation.is_white
+        ns, m = Xs.shape[0], len(self.gps)
+        mean, lvar, nvar, wvar, wnoise = (np.empty((ns, m)) for _ in range(5))
         lcov = np.empty((m, ns, ns)) if full_cov else None
-        cov = np.empty((m, ns, ns)) if full_cov else None
-        C = self.model.correlation(Xs) if full_cov else None
-        for j, gp in enumerate(self._corr_gps):
+        C = None if white_corr or not full_cov else self.model.correlation(Xs)
+        for j, gp in enumerate(self.gps):
             s2 = self._y_std[j] ** 2
-            mu, v, c = gp.predict(Xs, full_cov)
-            mean[:, j] = mu * self._y_std[j] + self._y_mean[j]
-            lvar[:, j] = v * s2
-            white = float(gp.noise.numpy()) * s2
+            lp = gp.predict(Xs, full_cov=full_cov)
+            mean[:, j] = lp.mean * self._y_std[j] + self._y_mean[j]
+            lvar[:, j] = lp.var * s2
+            white = (self.model.nugget if white_corr else float(gp.noise.numpy())) * s2
             nvar[:, j] = sr2[:, j] + white
-            if full_cov:
-                sd = np.sqrt(sr2[:, j])
-                lcov[j] = c * s2
-                cov[j] = lcov[j] + sd[:, None] * sd[None, :] * C + white * np.eye(ns)
-            wvar[:, j] = white  # the correlated task noise sigma_r^2 is not white (via-points condition it)
+            wnoise[:, j] = white
+            if lcov is not None and lp.cov is not None:
+                lcov[j] = lp.cov * s2
+            # with the SE correlation the task noise sigma_r^2 is smooth (via-points condition it)
+            wvar[:, j] = (nvar[:, j] if white_corr else white) + white_kernel_var(gp.kernel, Xs) * s2
+        cov = None
+        if lcov is not None:
+            cov = add_noise_diag(lcov, nvar if white_corr else wnoise)
+            if C is not None:
+                for j in range(m):
+                    sd = np.sqrt(sr2[:, j])
+                    cov[j] += sd[:, None] * sd[None, :] * C
         return Prediction(mean=mean, var=lvar + nvar, latent_var=lvar, noise_var=nvar, cov=cov, latent_cov=lcov,
                           white_var=wvar)
 
     def predict(self, Xs: np.ndarray, full_cov: bool = False) -> HeteroscedasticPrediction:
-        """Predictive distribution of the policy (6.41)-(6.42) at Xs (n*, d).
+        """Predictive distribution of the policy (6.41)-(6.42) at Xs (n*, d) (or a mapping name ->
+        values, encoded with the ``input_schema``).
 
         ``var``/``cov`` include the task uncertainty; ``latent_var``/``latent_cov`` are the
         uncertainty of the mean alone (Sigma* of 6.39); ``task_var`` is sigma_r^2(x*).
         With ``predictive="student_t"``, ``dof`` and ``scale`` describe the per-point Student-t.
         """
-        if not self._fitted:
-            raise RuntimeError("HeteroscedasticGPPolicy.predict before fit")
-        if isinstance(Xs, Mapping):  # name -> values, encoded with the pipeline's input schema
-            from lfdkit.inputs import as_design
-
-            Xs = as_design(self, Xs)
-        Xs = np.asarray(Xs, dtype=np.float64)
-        Xs = Xs[:, None] if Xs.ndim == 1 else Xs
-        g = self._predict_gauss(Xs, full_cov)
+        Xs, _ = self._query(Xs)
         mz, vz = self.log_task_variance(Xs)
+        g = self._predict_gauss(Xs, full_cov, (mz, vz))
         task_var = np.exp(mz + 0.5 * vz)
         dof = scale = None
         s2z = vz
-        mode, _ = predictive_choice(self._a_u, self.model.predictive, self.model.dof)
+        a_u = self._a_u
+        mode, _ = predictive_choice(a_u, self.model.predictive, self.model.dof)
         if mode == "student_t":
             Xu = self._reps.unique
             near = np.argmin(np.sum((Xs[:, None, :] - Xu[None, :, :]) ** 2, 2), 1)
-            a = np.broadcast_to(self._a_u[near][:, None], mz.shape)
+            a = np.broadcast_to(a_u[near][:, None], mz.shape)
             if self.model.dof is not None:
                 alpha = np.full_like(mz, self.model.dof / 2)
             else:
@@ -794,10 +828,6 @@ class HeteroscedasticGPPolicy:
             latent_cov=g.latent_cov, white_var=g.white_var, task_var=task_var, log_task_var=mz, log_task_var_var=s2z,
             dof=dof, scale=scale if scale is not None else np.sqrt(g.var))
 
-    def __call__(self, Xs: np.ndarray) -> np.ndarray:
-        """The predictive mean (n*, m)."""
-        return self.predict(Xs).mean
-
     def to_spec(self) -> dict:
         spec = self.base.to_spec()
         spec["uncertainty"] = self.model.to_spec()
@@ -807,42 +837,33 @@ class HeteroscedasticGPPolicy:
         return copy.deepcopy(self)
 
     # ----------------------------------------------------------- save/load
-    @saves_input_schema
     def save(self, directory: Any) -> Any:
         """Write ``policy.json`` and ``arrays.npz`` (no pickle); :func:`lfdkit.load_policy` reads them.
 
         Saved: the training data, the log-variance data and the fitted hyperparameters (exact raw
         values), so that the reloaded policy predicts the same without re-running Algorithm 4.
+        The layout is the one of earlier lfdkit versions (``nu_u`` is no longer written: it is
+        ``max(a_u - 1, 1)``), so their saved policies load.
         """
-        import json
-
         from lfdkit.persist import write_policy
 
-        if not self._fitted:
-            raise RuntimeError("HeteroscedasticGPPolicy.save before fit")
-        m = self._Y.shape[1]
-        arrays: dict[str, np.ndarray] = {"X": self._X, "Y": self._Y, "groups": self._groups,
-                                         "y_mean": self._y_mean, "y_std": self._y_std, "nu_u": self._nu_u,
-                                         "a_u": self._a_u,
-                                         "sr2_train": self._sr2_train}
+        arrays = self._data_arrays(groups=self._groups, a_u=self._a_u, sr2_train=self._sr2_train)
         outputs = []
-        for j in range(m):
-            zgp = self._zgps[j]
+        for j, (gp, zgp) in enumerate(zip(self.gps, self._zgps)):
             arrays[f"z_X_{j}"] = zgp.X.numpy()
             arrays[f"z_y_{j}"] = zgp.y.numpy()
-            arrays[f"z_raw_kernel_{j}"] = _raw(zgp.kernel)
+            arrays[f"z_raw_kernel_{j}"] = pack_raw(p for _, p in zgp.kernel.named_parameters())
             if zgp.noise_var is not None:
                 arrays[f"z_noise_var_{j}"] = zgp.noise_var.numpy()
             if zgp.noise is not None:
                 arrays[f"z_raw_noise_{j}"] = zgp.noise.get_raw()
-            fk = self._white.gps[j].kernel if self._white is not None else self._corr_gps[j].kernel
-            arrays[f"f_raw_kernel_{j}"] = _raw(fk)
-            if self._corr_gps is not None:
-                arrays[f"f_raw_noise_{j}"] = self._corr_gps[j].noise.get_raw()
-            outputs.append({"kernel": fk.to_spec(), "z_kernel": zgp.kernel.to_spec(), "z_mean": self._zbar[j]})
+            arrays[f"f_raw_kernel_{j}"] = pack_raw(p for _, p in gp.kernel.named_parameters())
+            if gp.noise is not None:
+                arrays[f"f_raw_noise_{j}"] = gp.noise.get_raw()
+            outputs.append({"kernel": gp.kernel.to_spec(), "z_kernel": zgp.kernel.to_spec(), "z_mean": self._zbar[j]})
         meta = {"policy": self.to_spec(), "outputs": outputs,
-                "shapes": {"N": int(self._X.shape[0]), "input_dim": self.input_dim, "output_dim": m},
-                "fit_info": json.loads(json.dumps(self.fit_info, default=float))}
+                "shapes": {"N": int(self._X.shape[0]), "input_dim": self.input_dim, "output_dim": self.output_dim},
+                "fit_info": self._fit_info_json()}
         return write_policy(directory, meta, arrays)
 
     def load_state(self, meta: dict, arrays: dict, build_kernel: Any) -> None:
@@ -855,28 +876,35 @@ class HeteroscedasticGPPolicy:
         def params(kernel: Any) -> list:
             return [p for _, p in kernel.named_parameters()]
 
-        X = np.asarray(arrays["X"], dtype=np.float64)
-        Y = np.asarray(arrays["Y"], dtype=np.float64)
+        self._load_data(arrays)
+        X, Y = self._X, self._Y
         if Y.ndim != 2 or len(meta["outputs"]) != Y.shape[1]:
             raise DataError(f"'outputs' describes {len(meta['outputs'])} outputs, Y has shape {Y.shape}")
         if np.shape(arrays["groups"]) != (X.shape[0],) or np.shape(arrays["sr2_train"]) != (X.shape[0], Y.shape[1]):
             raise DataError(f"the arrays 'groups' {np.shape(arrays['groups'])} / 'sr2_train' "
                             f"{np.shape(arrays['sr2_train'])} must have shape ({X.shape[0]},) / {Y.shape}")
-        self._X, self._Y = X, Y
         self._groups = np.asarray(arrays["groups"])
-        self._y_mean = np.asarray(arrays["y_mean"], dtype=np.float64)
-        self._y_std = np.asarray(arrays["y_std"], dtype=np.float64)
-        self._nu_u = np.asarray(arrays["nu_u"], dtype=np.float64)
-        self._a_u = np.asarray(arrays["a_u"], dtype=np.float64)
-        self._reps = find_replicates(X)
-        for key, a in (("nu_u", self._nu_u), ("a_u", self._a_u)):  # per unique input: counts >= 1
-            if a.shape != (self._reps.n,) or not (np.isfinite(a).all() and (a >= 1).all()):
-                raise DataError(f"{getattr(arrays, 'source', 'arrays.npz')}: array {key!r} must hold {self._reps.n} counts >= 1 "
-                                f"(one per unique input of 'X'), got shape {a.shape}")
+        self._reps = reps = find_replicates(X)
+        where = getattr(arrays, "source", "arrays.npz")
+        for key in ("nu_u", "a_u"):  # per unique input: counts >= 1 (nu_u: written by earlier versions)
+            if key not in arrays and key == "nu_u":
+                continue
+            c = np.asarray(arrays[key], dtype=np.float64)
+            if c.shape != (reps.n,) or not (np.isfinite(c).all() and (c >= 1).all()):
+                raise DataError(f"{where}: array {key!r} must hold {reps.n} counts >= 1 (one per unique input "
+                                f"of 'X'), got shape {c.shape}")
+        if not np.array_equal(np.asarray(arrays["a_u"], dtype=np.float64), reps.counts):
+            raise DataError(f"{where}: array 'a_u' must hold the replicate counts of the unique inputs of 'X' "
+                            f"(one per unique input), got other counts")
+        sr2 = np.asarray(arrays["sr2_train"], dtype=np.float64)
+        if not (np.isfinite(sr2).all() and (sr2 > 0).all()):
+            raise DataError(f"{getattr(arrays, 'source', 'arrays.npz')}: array 'sr2_train' (task variances) "
+                            "must be finite and > 0")
+        self._sr2_train = sr2
         self._zgps, self._zbar = [], []
         for j, out in enumerate(meta["outputs"]):
             kz = build_kernel(out["z_kernel"])
-            _set_raw(kz, saved_raw(arrays, f"z_raw_kernel_{j}", params(kz)))
+            unpack_raw(params(kz), saved_raw(arrays, f"z_raw_kernel_{j}", params(kz)))
             noise = None
             if f"z_raw_noise_{j}" in arrays:
                 noise = Parameter(0.5)
@@ -886,22 +914,25 @@ class HeteroscedasticGPPolicy:
             gp.fit_posterior()
             self._zgps.append(gp)
             self._zbar.append(float(out["z_mean"]))
-        kernels = []
+        self._check_task_variance(where)
+        white = self.model.correlation.is_white
+        rep_row = np.empty(reps.n, dtype=np.int64)
+        rep_row[reps.inverse] = np.arange(X.shape[0])  # one sample of each unique input
+        self.gps, self._mean_results, self._lml_offset = [], [], []
         for j, out in enumerate(meta["outputs"]):
             k = build_kernel(out["kernel"])
-            _set_raw(k, saved_raw(arrays, f"f_raw_kernel_{j}", params(k)))
-            kernels.append(k)
-        sr2 = np.asarray(arrays["sr2_train"], dtype=np.float64)
-        self._white, self._corr_gps = None, None
-        noises = None
-        if not self.model.correlation.is_white:
-            noises = []
-            for j in range(len(kernels)):
-                p = self._white_noise_parameter()
-                p.set_raw(saved_raw(arrays, f"f_raw_noise_{j}", [p]))
-                noises.append(p)
-        self._sr2_train = sr2
-        self._restore_mean(X, Y, sr2, kernels, noises)
+            unpack_raw(params(k), saved_raw(arrays, f"f_raw_kernel_{j}", params(k)))
+            if white:
+                gp = ExactGP(k, noise=None, replication="off")
+                data, offset = self._white_problem(j, sr2[rep_row, j])
+                gp.set_data(**data)
+                self._lml_offset.append(offset)
+            else:
+                noise = self._new_noise(self.base.noise)
+                noise.set_raw(saved_raw(arrays, f"f_raw_noise_{j}", [noise]))
+                gp = CorrelatedNoiseGP(k, noise)
+                gp.set_problem(**self._correlated_problem(j, sr2[:, j]))
+            gp.fit_posterior()
+            self.gps.append(gp)
         self.fit_info = dict(meta.get("fit_info", {}))
         self.fit_info.update(self._predictive_info())  # what predict() uses (also for older saves)
-        self._fitted = True

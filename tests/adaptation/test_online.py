@@ -70,7 +70,7 @@ def test_door_online_adaptation_reaches_the_target():
     pol.fit(X, Y, groups=train.groups())
     # the mean is a smooth function (the white noise is learnt apart), the loop converges
     assert pol.fit_info["converged"]
-    assert all(float(gp.kernel.lengthscale.numpy()) > 0.02 for gp in pol._corr_gps)
+    assert all(float(gp.kernel.lengthscale.numpy()) > 0.02 for gp in pol.gps)
     mean0 = pol.predict(np.array([[0.0]])).mean[0]
     np.testing.assert_allclose(mean0, 0.0, atol=0.02)  # every demonstration starts at the grasp
     truth = np.column_stack([test[c] for c in outs])

@@ -57,6 +57,9 @@ class _FixedGaussianPolicy:
     part (SE latent + SE-correlated task noise) and white noise, all in closed form."""
 
     input_dim, output_dim = 1, 1
+    input_schema = None
+    native_via_points = False  # conditioned by the via-point operator (lfdkit.contracts.Policy)
+    predicts_variance = True
 
     @staticmethod
     def parts(Z):

@@ -62,7 +62,7 @@ def test_nested_plugin_command_runs_and_takes_debug_after(plugin_modules, capsys
 
 def test_plugin_command_exception_is_one_attributed_line(plugin_modules, capsys):
     plugin_modules(_module("boom_cmds", [Command("boom", "fails", _configure, _boom)]))
-    assert cli.main(["boom"]) == cli.EXIT_USER_ERROR
+    assert cli.main(["boom"]) == cli.EXIT_PLUGIN_ERROR  # every plugin failure: one exit status
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "command 'boom'" in err[0] and "raised KeyError" in err[0]
     with pytest.raises(KeyError):

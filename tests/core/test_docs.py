@@ -28,6 +28,10 @@ def test_every_registered_field_has_a_description() -> None:
 
     missing = []
     for entry in get_registry().all():
+        if entry.component is not None:  # protocols and metrics: objects, documented by their docstring
+            if not (entry.component.__doc__ or "").strip():
+                missing.append(f"{entry.kind}:{entry.name} (docstring)")
+            continue
         for name, info in entry.spec_class.model_fields.items():
             if name != "type" and not info.description:
                 missing.append(f"{entry.kind}:{entry.name}.{name}")

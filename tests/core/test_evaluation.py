@@ -155,8 +155,8 @@ def test_evaluation_and_plot_failures_are_one_line(sized_task: Path, tmp_path: P
     def broken(ctx):
         raise ValueError("cannot score this")
 
-    monkeypatch.setitem(evaluation.PROTOCOLS, "train_test", broken)
-    with pytest.raises(LfdkitError, match=r"^evaluate \(train_test\): cannot score this$"):
+    monkeypatch.setattr(evaluation.protocols()["train_test"], "run", broken)  # the registered protocol
+    with pytest.raises(LfdkitError, match=r"^evaluate: protocol 'train_test' \(lfdkit [\w.]+\): cannot score this$"):
         lfdkit.run(sized_task, out=tmp_path / "out")
     monkeypatch.undo()
     from lfdkit.report import plots
@@ -200,6 +200,9 @@ def test_score_refuses_an_infinite_nlpd() -> None:
 
         def logpdf(self, y):
             return np.array([[-np.inf]])
+
+        def interval(self, level):  # with logpdf: a lfdkit.contracts.PredictiveDistribution
+            return self.mean - 1.0, self.mean + 1.0
 
     with pytest.raises(NumericalError, match="metric nlpd: the score is inf"):
         score("nlpd", np.zeros((1, 1)), P())

@@ -98,11 +98,13 @@ def test_component_value_error_becomes_one_line(velocity_task: Path, tmp_path: P
         raise ValueError("the noise list has 3 values for 2 outputs")
 
     monkeypatch.setattr(DerivativeGPPolicy, "fit", broken_fit)
-    with pytest.raises(LfdkitError, match="policy 'gp_derivative': the noise list has 3 values for 2 outputs"):
+    # a ValueError is a setting that does not fit (lfdkit.contracts): stage, component and package named
+    with pytest.raises(LfdkitError, match=r"^learn: policy 'gp_derivative' \(lfdkit [\w.]+\): the noise list has "
+                                          "3 values for 2 outputs$"):
         lfdkit.run(velocity_task, out=tmp_path / "out")
     assert cli.main(["run", str(velocity_task), "--out", str(tmp_path / "out2")]) == 2
     err = capsys.readouterr().err
-    assert "lfdkit: error: policy 'gp_derivative': the noise list has 3 values" in err
+    assert "lfdkit: error: learn: policy 'gp_derivative' (lfdkit " in err and "): the noise list has 3 values" in err
     assert "Traceback" not in err
 
 

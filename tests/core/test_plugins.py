@@ -17,7 +17,6 @@ from pathlib import Path
 
 import pytest
 
-from lfdkit.errors import PluginError
 from lfdkit.hookspecs import KINDS, hook_name
 from lfdkit.plugins import BUILTIN_MODULES, collect, make_plugin_manager
 from lfdkit.registry import Entry, Registry
@@ -122,6 +121,10 @@ def test_builtins_register_through_hooks() -> None:
 
 
 def test_duplicate_type_names_both_packages() -> None:
+    """A name two packages register is left out (not an error for every command); using it names
+    both (more in test_plugin_conflicts.py)."""
+    from lfdkit.errors import SpecError
+
     reg = Registry()
 
     class A: ...
@@ -129,8 +132,9 @@ def test_duplicate_type_names_both_packages() -> None:
     class B: ...
 
     reg.add(Entry("kernel", "se", A, "lfdkit.builtins.kernels", "lfdkit", "0.1.0"))
-    with pytest.raises(PluginError) as info:
-        reg.add(Entry("kernel", "se", B, "other.plugin", "other-pkg", "2.0"))
+    reg.add(Entry("kernel", "se", B, "other.plugin", "other-pkg", "2.0"))
+    with pytest.raises(SpecError) as info:
+        reg.get("kernel", "se")
     msg = str(info.value)
     assert "lfdkit 0.1.0" in msg and "other-pkg 2.0" in msg and "'se'" in msg
 

@@ -98,10 +98,10 @@ def test_heteroscedastic_reports_the_convergence_of_its_gps(tmp_path, correlatio
         assert CONVERGENCE <= set(mean) and CONVERGENCE <= set(noise)
         assert isinstance(mean["success"], bool) and mean["nit"] >= 0 and mean["starts"] >= 1
         assert mean["kernel"]["type"] == "se" and noise["kernel"]["type"] == "se"
-        f_gp = pol._white.gps[j] if pol._white is not None else pol._corr_gps[j]
+        f_gp = pol.gps[j]
         assert mean["kernel"] == f_gp.kernel.to_spec() and noise["kernel"] == pol._zgps[j].kernel.to_spec()
         with torch.no_grad():
-            assert mean["lml"] == pytest.approx(float(f_gp.log_marginal_likelihood()), rel=1e-10)
+            assert mean["lml"] == pytest.approx(pol.log_marginal_likelihood(j), rel=1e-10)
             assert noise["lml"] == pytest.approx(float(pol._zgps[j].log_marginal_likelihood()), rel=1e-10)
             lp = float(f_gp.log_prior())
         assert mean["log_posterior"] == pytest.approx(mean["lml"] + lp, rel=1e-10)  # the prior is on f's kernel

@@ -96,7 +96,7 @@ def test_se3_kernel_on_a_pose_and_not_elsewhere(tmp_path: Path) -> None:
 
 def test_empty_active_dims_is_refused_by_name(tmp_path: Path) -> None:
     (line,) = problems(tmp_path, TASK.replace("KERNEL", "{type: se, active_dims: []}"))
-    assert "policy.kernel.active_dims: Value error, active_dims is empty: list at least one input column" in line
+    assert "policy.kernel.active_dims: active_dims is empty: list at least one input column" in line
     with pytest.raises(SpecError, match="active_dims is empty"):
         validate_component("kernel", {"type": "sum", "kernels": [{"type": "se"}], "active_dims": []})
     from lfdkit.gp.kernels.stationary import SE

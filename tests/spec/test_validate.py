@@ -260,7 +260,7 @@ INPUTS_TASK = VALID_TASK.replace("outputs: [x, y]", "outputs: [x, y]\ninputs:\nI
     ("  - {name: phase, levels: [a]}",
      ":8:27: inputs[0].levels: levels are for categorical inputs only; this input is real"),
     ("  - {name: phase}\n  - {name: hand, type: categorical, levels: [a, b, a]}",
-     ":9:45: inputs[1].levels: Value error, level 'a' is listed twice"),
+     ":9:45: inputs[1].levels: level 'a' is listed twice"),
 ])
 def test_input_list_problems(tmp_path: Path, inputs: str, expected: str) -> None:
     (msg,) = problems_of(tmp_path, INPUTS_TASK.replace("INPUTS", inputs))
@@ -345,13 +345,13 @@ def test_test_fraction_inside_is_fine(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("old, new, expected", [
     ("  optimize: false", "  optimize: false\n  restarts: 99999999999999999999999999999",
-     ":15:13: policy.restarts: Value error, too large (29 digits): counts, indices and seeds are at most 2**63 - 1"),
+     ":15:13: policy.restarts: too large (29 digits): counts, indices and seeds are at most 2**63 - 1"),
     ("  optimize: false", "  optimize: false\n  restarts: 5000",
      ":15:13: policy.restarts: Input should be less than or equal to 1000, got 5000"),
     ("outputs: [x, y]", "outputs: [x, y]\nalign: {type: dtw, n_samples: 1000000}",
      ":7:31: align.n_samples: Input should be less than or equal to 100000, got 1000000"),
     ("seed: 1", "seed: 18446744073709551616",
-     ":2:7: seed: Value error, too large (20 digits): counts, indices and seeds are at most 2**63 - 1"),
+     ":2:7: seed: too large (20 digits): counts, indices and seeds are at most 2**63 - 1"),
 ])
 def test_absurd_counts(tmp_path: Path, old: str, new: str, expected: str) -> None:
     (msg,) = problems_of(tmp_path, VALID_TASK.replace(old, new))
@@ -373,7 +373,7 @@ def test_long_values_are_shortened_in_messages(tmp_path: Path) -> None:
 
 def test_relative_pattern_leaving_the_task_folder(tmp_path: Path) -> None:
     (msg,) = problems_of(tmp_path, VALID_TASK.replace('"demos/*.npz"', '"../elsewhere/*.npz"'))
-    assert msg.endswith(":5:10: demonstrations.paths: Value error, '../elsewhere/*.npz': a relative pattern "
+    assert msg.endswith(":5:10: demonstrations.paths: '../elsewhere/*.npz': a relative pattern "
                         "stays inside the task file's folder, so '..' is not allowed; write an absolute path "
                         "(or ~/...) for files elsewhere"), msg
 
@@ -459,7 +459,7 @@ def test_a_value_set_aside_does_not_invent_problems(tmp_path: Path) -> None:
     text = text.replace("input: [1.0, 0.2]", "input: [1.0, 0.2, left]").replace("[rmse, rsme]", "[rmse]")
     text = text.replace("  options: {bogus: 1}\n", "")
     (msg,) = problems_of(tmp_path, text)
-    assert "policy.kernel.kernels[1].active_dims: Value error, active_dims is empty" in msg, msg
+    assert "policy.kernel.kernels[1].active_dims: active_dims is empty" in msg, msg
 
 
 def test_locate_message_points_at_a_setting_the_file_writes(tmp_path) -> None:

@@ -183,8 +183,8 @@ def test_predictive_is_6_41_to_6_42_with_white_noise():
     pol = het_policy(max_iter=2, predictive="gaussian").fit(X, Y)
     xs = np.linspace(0.0, 10.0, 7)[:, None]
     p = pol.predict(xs, full_cov=True)
-    gp = pol._white.gps[0]
-    s_y, m_y = pol._white._y_std[0], pol._white._y_mean[0]
+    gp = pol.gps[0]
+    s_y, m_y = pol._y_std[0], pol._y_mean[0]
     k = lambda a, b: gp.kernel(a, b) * s_y ** 2  # noqa: E731
     r2 = pol.noise_sd(X)[:, 0] ** 2 + pol.model.nugget * s_y ** 2
     r2s = pol.noise_sd(xs)[:, 0] ** 2 + pol.model.nugget * s_y ** 2
@@ -220,7 +220,7 @@ def test_se_correlated_noise_matches_the_closed_form(ragged):
                      correlation={"type": "se", "lengthscale": 0.3}).fit(X, Y, groups=groups)
     xs = np.linspace(0, 1, 9)[:, None]
     p = pol.predict(xs, full_cov=True)
-    gp = pol._corr_gps[0]
+    gp = pol.gps[0]
     s_y, m_y = pol._y_std[0], pol._y_mean[0]
     k = lambda a, b: gp.kernel(a, b) * s_y ** 2  # noqa: E731
     c = SECorrelation(0.3)
@@ -346,3 +346,115 @@ def test_bad_settings_from_the_python_api_are_spec_errors_naming_them(kwargs, fi
 
     with pytest.raises(SpecError, match=rf"^uncertainty\.{field}: must be"):
         MostLikelyHeteroscedastic(**kwargs)
+
+
+def test_white_fit_uses_the_replicate_statistics_on_the_unique_inputs():
+    """Issue 13.3: the GP of f works on the n unique inputs (hetGP's likelihood), and its log
+    likelihood is that of all N samples under the learnt noise (checked on the full O(N^3) path)."""
+    from lfdkit.gp.exact import log_marginal_likelihood
+
+    X, Y = data_6113(n=20, reps=6)
+    pol = het_policy(max_iter=3).fit(X, Y)
+    n = pol.fit_info["n_unique"]
+    assert n == 20 and all(gp.X.shape[0] == n for gp in pol.gps)
+    s_y, m_y = pol._y_std[0], pol._y_mean[0]
+    lam = pol.model.nugget + pol.noise_sd(X)[:, 0] ** 2 / s_y ** 2  # standardised noise of every sample
+    with torch.no_grad():
+        full = float(log_marginal_likelihood(pol.gps[0].kernel, X, (Y[:, 0] - m_y) / s_y, torch.as_tensor(lam)))
+    assert pol.log_marginal_likelihood(0) == pytest.approx(full, abs=1e-8)
+    assert pol.fit_info["lml"] == pytest.approx(full, abs=1e-8)
+    assert pol.fit_info["outputs"][0]["mean_gp"]["noise"] == pol.model.nugget
+
+
+def test_replication_off_is_the_same_model():
+    """With fixed hyperparameters the unique-input path and the full path (replication: off) agree."""
+    X, Y = data_6113(n=15, reps=4)
+    xs = np.linspace(0.0, 10.0, 9)[:, None]
+    preds = []
+    for replication in ("auto", "off"):
+        spec = {"type": "gp", "kernel": {"type": "se", "lengthscale": 1.0}, "optimize": False,
+                "replication": replication,
+                "uncertainty": {"type": "heteroscedastic", "kernel": {"type": "se", "lengthscale": 2.0}, "max_iter": 3}}
+        pol = lfdkit.build("policy", spec).fit(X, Y)
+        preds.append(pol.predict(xs))
+    assert pol.gps[0].X.shape[0] == X.shape[0]  # off: all N samples
+    np.testing.assert_allclose(preds[0].mean, preds[1].mean, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(preds[0].var, preds[1].var, rtol=1e-8)
+
+
+def test_correlated_log_likelihood_is_that_of_all_samples():
+    """SE correlation on a shared grid: the reduced O(n^3) likelihood equals log N(y; 0, K + K_r + w I)
+    over all N samples (closed form with scipy)."""
+    X, Y, groups = _demos(K=4, T=15)
+    pol = het_policy(max_iter=2, correlation={"type": "se", "lengthscale": 0.3}).fit(X, Y, groups=groups)
+    gp = pol.gps[0]
+    s_y, m_y = pol._y_std[0], pol._y_mean[0]
+    sd = np.sqrt(pol._sr2_train[:, 0]) / s_y
+    c = SECorrelation(0.3)(X, X) * (groups[:, None] == groups[None, :])
+    with torch.no_grad():
+        Kf = gp.kernel.K(torch.as_tensor(X)).numpy()
+    C = Kf + sd[:, None] * sd[None, :] * c + float(gp.noise.numpy()) * np.eye(len(X))
+    ref = st.multivariate_normal(np.zeros(len(X)), C).logpdf((Y[:, 0] - m_y) / s_y)
+    assert pol.log_marginal_likelihood(0) == pytest.approx(ref, abs=1e-7)
+
+
+@pytest.mark.parametrize("name", ["white", "se"])
+def test_policies_saved_by_the_previous_version_load(name):
+    """Saved before the rebuild on the shared GP stack (the same arrays.npz layout, with ``nu_u``):
+    they load and predict what they predicted then."""
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data"
+    pol = lfdkit.load_policy(data / f"het_saved_v1_{name}")
+    ref = np.load(data / f"het_saved_v1_{name}_prediction.npz")
+    p = pol.predict(ref["xs"], full_cov=True)
+    np.testing.assert_allclose(p.mean, ref["mean"], rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(p.cov, ref["cov"], rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(p.dof, ref["dof"], rtol=1e-8)
+
+
+def test_every_iteration_is_warm_started_from_the_last(monkeypatch):
+    """Issue 13.3: each GP of f (per output) and each log-variance GP starts where the previous
+    iteration of the same output left it, without restarts (the first from the standard GP's fit)."""
+    import lfdkit.uncertainty.heteroscedastic as het
+
+    calls = []
+    real = het.maximize
+
+    def spy(objective, params, restarts=0, **kw):
+        start = np.concatenate([p.get_raw() for p in params])
+        res = real(objective, params, restarts=restarts, **kw)
+        calls.append((start, np.concatenate([p.get_raw() for p in params]), restarts))
+        return res
+
+    monkeypatch.setattr(het, "maximize", spy)
+    X, Y = data_6113(n=20, reps=6)
+    Y2 = np.column_stack([Y[:, 0], 3.0 * np.sin(2.0 * X[:, 0]) + 0.1 * Y[:, 0]])  # two different outputs
+    pol = het_policy(max_iter=4, tol_cov=1e-9, tol_mean=1e-12).fit(X, Y2)
+    assert pol.fit_info["iterations"] == 4
+    per_iter = 4  # z of output 0 and 1, then f of output 0 and 1
+    assert len(calls) == 4 * per_iter
+    for it in range(1, 4):
+        for k in range(per_iter):
+            start, _, restarts = calls[it * per_iter + k]
+            _, previous_end, _ = calls[(it - 1) * per_iter + k]
+            np.testing.assert_array_equal(start, previous_end)
+            assert restarts == 0
+    assert [c[2] for c in calls[2:4]] == [0, 0]  # f's first fit: from step 1's kernels, no restarts
+
+
+@pytest.mark.parametrize("name", ["white", "se"])
+def test_edited_log_variance_arrays_are_refused(tmp_path, name):
+    """Fuzz finding: 'z_y_0' times 1e300 loaded and predicted infinite variances."""
+    import shutil
+    from pathlib import Path
+
+    src = Path(__file__).parent / "data" / f"het_saved_v1_{name}"
+    d = tmp_path / "p"
+    shutil.copytree(src, d)
+    with np.load(d / "arrays.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["z_y_0"] = arrays["z_y_0"] * 1e300
+    np.savez(d / "arrays.npz", **arrays)
+    with pytest.raises(lfdkit.errors.DataError, match="task variances that are not finite"):
+        lfdkit.load_policy(d)

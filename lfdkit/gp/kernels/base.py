@@ -2,18 +2,16 @@
 
 How to write a kernel (built-in or in a plugin package)
 --------------------------------------------------------
-Subclass :class:`Kernel`, set the class attribute ``type_name`` to the name the kernel
-is registered under (the ``type:`` of the task file), declare its positive hyperparameters
-with :meth:`Kernel._add_parameter` in ``__init__`` and implement :meth:`Kernel.forward`
-(and, for speed, :meth:`Kernel.forward_diag`)::
+Subclass :class:`Kernel` (plugins import it from :mod:`lfdkit.plugin`), declare its positive
+hyperparameters with :meth:`Kernel.add_hyperparameter` in ``__init__``, read them in
+:meth:`Kernel.forward` as ``self.<name>.value`` (a float64 torch tensor, shape () or (d,)) and
+implement :meth:`Kernel.forward_diag` too (the contract tests compare it with ``forward``)::
 
     class Cosine(Kernel):
-        type_name = "cosine"
-
         def __init__(self, period=1.0, variance=1.0, active_dims=None, **hp):
             super().__init__(active_dims=active_dims, **hp)
-            self._add_parameter("period", period)
-            self._add_parameter("variance", variance)
+            self.add_hyperparameter("period", period)
+            self.add_hyperparameter("variance", variance)
 
         def forward(self, X1, X2):              # (n1, d), (n2, d) -> (n1, n2)
             d = X1[:, None, 0] - X2[None, :, 0]
@@ -21,6 +19,12 @@ with :meth:`Kernel._add_parameter` in ``__init__`` and implement :meth:`Kernel.f
 
         def forward_diag(self, X):              # (n, d) -> (n,)
             return self.variance.value.expand(X.shape[0])
+
+The type name has one source, the spec's ``type``: a kernel built by a kernel spec
+(:class:`lfdkit.spec.kernel.KernelSpecBase` and its subclass ``KernelSpec``) is stamped with
+it, and :meth:`Kernel.to_spec` writes it. The class attribute ``type_name`` is only the
+fallback of kernels made directly in Python (the built-ins set it so that ``SE()`` can be
+saved); a kernel with neither has no task-file form, and ``to_spec`` says so.
 
 Rules:
 
@@ -46,7 +50,8 @@ Rules:
 - ``input_type`` declares what the columns a kernel sees must hold (default ``"real"``; see
   :attr:`Kernel.input_type`): ``lfdkit validate`` compares it with the types of the task inputs
   behind those columns, so that e.g. a categorical kernel on the real phase is refused.
-- :func:`lfdkit.testing.kernels.check_kernel` runs the contract every kernel must satisfy.
+- :func:`lfdkit.testing.check_kernel` runs the contract every kernel must satisfy (on the kernel
+  or on its spec); ``docs/plugins.md`` walks through a complete plugin kernel.
 
 Common constructor keywords (``**hp`` above): ``fixed`` (names of parameters never optimised),
 ``bounds`` (name -> (lower, upper) on the positive value), ``priors`` (name -> prior) and
@@ -88,7 +93,9 @@ class Kernel(ABC):
         transform: positivity transform of every hyperparameter, ``"exp"`` or ``"softplus"``.
     """
 
-    #: Registered type name (``type:`` in the task file); subclasses set it.
+    #: Registered type name (``type:`` in the task file). A kernel built by its spec carries the
+    #: spec's ``type`` here (:meth:`_set_type_name`); the class attribute is only the fallback of
+    #: kernels made directly in Python. Plugin kernels need not set it.
     type_name: ClassVar[str] = ""
     #: True when k depends on the sample index, not only on the inputs (White). Such a
     #: kernel breaks the replication identity, so exact inference then uses the full path.
@@ -116,7 +123,7 @@ class Kernel(ABC):
     ):
         self.active_dims: list[int] | None = None if active_dims is None else [int(i) for i in active_dims]
         if self.active_dims is not None and (not self.active_dims or min(self.active_dims) < 0):
-            raise ValueError(f"{self.type_name or type(self).__name__} kernel: active_dims must list at least one "
+            raise ValueError(f"{self._label()} kernel: active_dims must list at least one "
                              f"input column >= 0 (leave active_dims out for all columns), got {self.active_dims}")
         self._params: dict[str, Parameter] = {}
         self._fixed = set(fixed)
@@ -125,24 +132,65 @@ class Kernel(ABC):
         self._transform = transform
 
     # ----------------------------------------------------------- parameters
-    def _add_parameter(self, name: str, value: float | Sequence[float] | Parameter) -> Parameter:
-        """Declare a positive hyperparameter ``name`` (accessible as ``self.<name>``)."""
+    def add_hyperparameter(
+        self,
+        name: str,
+        value: float | Sequence[float] | np.ndarray | Parameter,
+        *,
+        bounds: tuple[float, float] | None = None,
+        fixed: bool | None = None,
+        prior: Prior | None = None,
+    ) -> Parameter:
+        """Declare the positive hyperparameter ``name``; afterwards ``self.<name>`` is its
+        :class:`~lfdkit.gp.params.Parameter` and ``self.<name>.value`` its float64 torch tensor
+        (shape () for a float, (d,) for a sequence: e.g. one lengthscale per input column).
+
+        Args:
+            name: the hyperparameter's name, as in the spec (``fixed``/``bounds``/``priors`` keys
+                and :meth:`to_spec`); declared once per kernel.
+            value: the initial value(s), finite and > 0 (or a ready ``Parameter``, taken as is).
+            bounds: ``(lower, upper)`` on the positive value; default: the constructor's
+                ``bounds[name]``, else (1e-5, 1e5).
+            fixed: never optimised; default: ``name in`` the constructor's ``fixed``.
+            prior: an object with ``log_prob(value)``; default: the constructor's ``priors[name]``.
+
+        Raises:
+            ValueError: a name declared twice, or a value that is not finite and positive or lies
+                outside its bounds; the message names the kernel and the parameter.
+        """
+        if name in self._params:
+            raise ValueError(f"{self._label()} kernel: hyperparameter {name!r} is declared twice")
         if isinstance(value, Parameter):
             p = value
         else:
+            if bounds is None and name in self._bounds:
+                bounds = tuple(self._bounds[name])  # type: ignore[assignment]
             try:
                 p = Parameter(
                     value,
                     transform=self._transform,
-                    bounds=tuple(self._bounds[name]) if name in self._bounds else None,  # type: ignore[arg-type]
-                    fixed=name in self._fixed,
-                    prior=self._priors.get(name),
+                    bounds=bounds,
+                    fixed=(name in self._fixed) if fixed is None else bool(fixed),
+                    prior=self._priors.get(name) if prior is None else prior,
                     name=name,
                 )
             except ValueError as exc:  # say which kernel: the task file may hold several
-                raise ValueError(f"{self.type_name or type(self).__name__} kernel: {exc}") from None
+                raise ValueError(f"{self._label()} kernel: {exc}") from None
         self._params[name] = p
         return p
+
+    def _add_parameter(self, name: str, value: float | Sequence[float] | Parameter) -> Parameter:
+        """Internal alias of :meth:`add_hyperparameter` (kept for older kernels)."""
+        return self.add_hyperparameter(name, value)
+
+    def _set_type_name(self, name: str) -> None:
+        """Record the registered type name ``name`` (the spec's ``type``; called by the kernel
+        spec's ``build``). It overrides the class attribute ``type_name`` for this instance."""
+        self.__dict__["type_name"] = str(name)
+
+    def _label(self) -> str:
+        """The kernel's name in messages: its type name, else its class name."""
+        return self.type_name or type(self).__name__
 
     def __getattr__(self, name: str) -> Any:
         params = self.__dict__.get("_params")
@@ -260,9 +308,24 @@ class Kernel(ABC):
         """Settings other than hyperparameters to put in the spec (e.g. ``{"nu": 2.5}``)."""
         return {}
 
+    def spec_type(self) -> str:
+        """The ``type`` of :meth:`to_spec`: the spec's type this kernel was built from (else the
+        class's ``type_name``).
+
+        Raises:
+            TypeError: a kernel made directly in Python from a class without ``type_name``: it has
+                no registered type, so it cannot be written as a task-file mapping (build it with
+                ``lfdkit.build("kernel", {"type": ...})`` instead)."""
+        if not self.type_name:
+            raise TypeError(f"{type(self).__name__} kernel has no type name: it was not built by a kernel spec "
+                            "(build it with lfdkit.build('kernel', {'type': ...}) or set the class attribute "
+                            "type_name), so it has no task-file mapping")
+        return self.type_name
+
     def to_spec(self) -> dict[str, Any]:
-        """The task-file mapping with the current values; ``lfdkit.build("kernel", ...)`` accepts it."""
-        spec: dict[str, Any] = {"type": self.type_name}
+        """The task-file mapping with the current values; ``lfdkit.build("kernel", ...)`` accepts it.
+        Its ``type`` is :meth:`spec_type` (never empty)."""
+        spec: dict[str, Any] = {"type": self.spec_type()}
         spec.update(self.spec_extra())
         for name, p in self._params.items():
             spec[name] = p.tolist()
@@ -286,7 +349,11 @@ class Kernel(ABC):
         return copy.deepcopy(self)
 
     def __repr__(self) -> str:
-        inner = ", ".join(f"{k}={v!r}" for k, v in self.to_spec().items() if k != "type")
+        try:
+            items = self.to_spec().items()
+        except TypeError:  # no type name: show the hyperparameters alone
+            items = {n: p.tolist() for n, p in self._params.items()}.items()
+        inner = ", ".join(f"{k}={v!r}" for k, v in items if k != "type")
         return f"{type(self).__name__}({inner})"
 
     # -------------------------------------------------------------- algebra

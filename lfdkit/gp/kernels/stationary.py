@@ -17,8 +17,9 @@ These are the same parametrisations as scikit-learn's ``ConstantKernel * RBF``,
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Any, ClassVar, Sequence
 
+import numpy as np
 import torch
 
 from lfdkit.gp.kernels.base import Kernel
@@ -62,11 +63,71 @@ class Stationary(Kernel):
     def forward_diag(self, X: torch.Tensor) -> torch.Tensor:
         return self.variance.value.expand(X.shape[0])
 
+    # ------------------------------------------------ analytic gradient (numpy)
+    #: Whether :meth:`gram_raw_grads` holds for this class (its ``forward`` is variance * g(r)
+    #: with its :meth:`_profile`); only read from the class's own namespace, never inherited.
+    analytic_profile: ClassVar[bool] = False
+
+    def supports_gram_raw_grads(self) -> bool:
+        """True when :meth:`gram_raw_grads` computes exactly what ``forward`` does."""
+        # declared by the class itself: a subclass (which may override forward) must declare it anew
+        return bool(type(self).__dict__.get("analytic_profile", False)) \
+            and set(self._params) == {"lengthscale", "variance"}
+
+    def _profile(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """g(r) and h(r) = -g'(r) / r (finite at r = 0 where g is smooth there), numpy."""
+        raise NotImplementedError
+
+    def gram_raw_grads(self, sq: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+        """K (n, n) and dK / d raw for each free raw entry, in :meth:`parameters` order.
+
+        Args:
+            sq: (d, n, n) squared differences of the inputs per column this kernel sees
+                (fixed over an optimisation: :class:`lfdkit.gp.fastlml.LMLCache`).
+
+        With r^2 = sum_k sq_k / l_k^2 and k = v g(r): dk/dv = g, dk/dl_k = v h(r) sq_k / l_k^3
+        (h = -g'(r)/r; a scalar lengthscale: dk/dl = v h(r) r^2 / l), each times the transform's
+        d value / d raw (:func:`lfdkit.gp.fastlml.raw_derivative`).
+        """
+        from lfdkit.gp.fastlml import raw_derivative
+
+        ls_p, var_p = self._params["lengthscale"], self._params["variance"]
+        ls = ls_p.raw.detach().numpy()
+        ls = raw_derivative(ls, "exp") if ls_p.transform == "exp" else np.logaddexp(0.0, ls)
+        v_raw = var_p.raw.detach().numpy()
+        v = float(np.exp(v_raw) if var_p.transform == "exp" else np.logaddexp(0.0, v_raw))
+        ls = np.asarray(ls, dtype=np.float64).reshape(-1)
+        if ls.size != 1 and ls.size != sq.shape[0]:
+            raise ValueError(
+                f"{type(self).__name__} has {ls.size} lengthscales but the inputs have {sq.shape[0]} columns"
+            )
+        w = 1.0 / (ls * ls)
+        r2 = np.tensordot(w, sq, axes=1) if ls.size > 1 else sq.sum(0) * w[0]
+        r = np.sqrt(r2)
+        g, h = self._profile(r)
+        K = v * g
+        grads: list[np.ndarray] = []
+        if not ls_p.fixed:
+            dl = raw_derivative(ls_p.raw.detach().numpy().reshape(-1), ls_p.transform)
+            vh = v * h
+            if ls.size == 1:
+                grads.append(vh * r2 * (dl[0] / ls[0]))
+            else:
+                grads += [vh * sq[k] * (w[k] * dl[k] / ls[k]) for k in range(ls.size)]
+        if not var_p.fixed:
+            grads.append(g * float(raw_derivative(v_raw.reshape(-1), var_p.transform)[0]))
+        return K, grads
+
 
 class SE(Stationary):
     """Squared exponential (RBF) kernel, thesis (3.42)."""
 
     type_name = "se"
+    analytic_profile = True
+
+    def _profile(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        g = np.exp(-0.5 * r * r)
+        return g, g
 
     def forward(self, X1: torch.Tensor, X2: torch.Tensor) -> torch.Tensor:
         r = self.distance(X1, X2)
@@ -91,8 +152,23 @@ class Matern(Stationary):
         self.nu = float(nu)
         super().__init__(lengthscale=lengthscale, variance=variance, active_dims=active_dims, **hp)
 
+    analytic_profile = True
+
     def spec_extra(self) -> dict[str, Any]:
         return {"nu": self.nu}
+
+    def _profile(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self.nu == 0.5:  # g = e^-r, -g'/r = e^-r / r (times sq_k: 0 where r = 0, g has a kink there)
+            e = np.exp(-r)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return e, np.where(r > 0.0, e / np.where(r > 0.0, r, 1.0), 0.0)
+        if self.nu == 1.5:
+            s = math.sqrt(3.0) * r
+            e = np.exp(-s)
+            return (1.0 + s) * e, 3.0 * e
+        s = math.sqrt(5.0) * r
+        e = np.exp(-s)
+        return (1.0 + s + s * s / 3.0) * e, (5.0 / 3.0) * (1.0 + s) * e
 
     def forward(self, X1: torch.Tensor, X2: torch.Tensor) -> torch.Tensor:
         r = self.distance(X1, X2)

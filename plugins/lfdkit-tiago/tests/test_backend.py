@@ -54,12 +54,6 @@ class _Plain:
         self.predict = base.predict
 
 
-class _Task:
-    def __init__(self, outputs):
-        self.outputs = outputs
-        self.demonstrations = None
-
-
 @pytest.mark.parametrize("outputs, missing", [(["x", "y"], "z, theta"), (["x", "y", "theta"], "z")])
 def test_policy_without_the_needed_outputs_fails_before_simulating(outputs, missing, monkeypatch):
     """[x, y, theta] used to run silently with y as z; [x, y] failed deep inside the run."""
@@ -68,7 +62,7 @@ def test_policy_without_the_needed_outputs_fails_before_simulating(outputs, miss
     monkeypatch.setattr(backend, "run_door", lambda *a, **k: pytest.fail("simulation started"))
     spec = TiagoBackendSpec(door_radii=[0.5])
     with pytest.raises(ValueError, match=rf"outputs \[.*\] lack {missing}.*x, z, theta"):
-        spec.build().execute(_Plain(AnalyticDoorPolicy(0.5)), {"task": _Task(outputs)})
+        spec.build().execute(_Plain(AnalyticDoorPolicy(0.5)), {"outputs": outputs})
 
 
 def test_outputs_in_another_order_are_picked_by_name_also_for_via_points():
@@ -77,7 +71,7 @@ def test_outputs_in_another_order_are_picked_by_name_also_for_via_points():
 
     base = AnalyticDoorPolicy(0.5)
     swapped = _Swapped(base)
-    cols = TiagoDoorBackend.output_columns(swapped, {"task": _Task(["theta", "x", "z"])})
+    cols = TiagoDoorBackend.output_columns(swapped, {"outputs": ["theta", "x", "z"]})
     assert cols == [1, 2, 0]
     g0, g1 = PolicyGrid(base, 11), PolicyGrid(swapped, 11, cols)
     assert abs(g0.mean - g1.mean).max() == 0.0

@@ -3,11 +3,17 @@
 Interface (documented on :class:`lfdkit_tiago.spec.TiagoBackendSpec`)::
 
     TiagoDoorBackend(config: dict).execute(policy, context) -> dict[str, number | list]
+
+``context`` is the run's :class:`lfdkit.context.ExecutionContext` (or, used on its own, a mapping
+with ``out_dir``, ``artifacts``, ``progress``, ``outputs``, ``attributes``). Every file goes
+into the run folder through ``context.files`` (registered before it is written): frames are
+rendered into a scratch folder and copied in, plots are written into ``context.files.file(name)``.
 """
 
 from __future__ import annotations
 
 import math
+import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Callable
@@ -46,10 +52,30 @@ def _progress_fn(progress: Any) -> Callable[[float, str], None] | None:
     return None
 
 
-def _target_from_task(task: Any) -> float | None:
-    demos = _get(task, "demonstrations")
-    value = _get(demos, "target_angle_deg")
-    return float(value) if value is not None else None
+def _target_from_attributes(context: Any) -> float | None:
+    """The door's target angle (deg) from the demonstrations' common attribute ``target_angle``
+    (rad; ``synthetic_door`` records it on every demonstration), None without one. Rounded to
+    1e-9 deg, so that 80 deg read back from radians is 80 exactly."""
+    value = _get(_get(context, "attributes"), "target_angle")
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    return round(math.degrees(float(value)), 9)
+
+
+def _outputs_of(context: Any) -> Any:
+    """The run's outputs API (``context.files``), or, for a mapping context with ``out_dir``, one
+    over that plain folder that collects the names in ``context["artifacts"]`` (a list); None
+    when there is nowhere to write."""
+    files = _get(context, "files")
+    if files is not None:
+        return files
+    out_dir = _get(context, "out_dir")
+    if out_dir is None:
+        return None
+    from lfdkit.plugin import RunOutputs
+
+    names = _get(context, "artifacts")
+    return RunOutputs(directory=Path(out_dir), names=names if isinstance(names, list) else None)
 
 
 class TiagoDoorBackend:
@@ -80,13 +106,13 @@ class TiagoDoorBackend:
     @staticmethod
     def output_columns(policy: Any, context: Any = None) -> list[int] | None:
         """Columns of ``policy``'s outputs holding x, z, theta: by the policy's ``output_names``,
-        else by the task's ``outputs`` (``context.task``); None when neither names them.
+        else by the task's ``outputs`` (``context.outputs``); None when neither names them.
 
         Raises ValueError naming the missing outputs (before any simulation is started)."""
         names = getattr(policy, "output_names", None)
         where = "the policy's outputs"
         if names is None:
-            names = _get(_get(context, "task"), "outputs")
+            names = _get(context, "outputs")  # ExecutionContext.outputs: the task's outputs
             where = "the task's outputs"
         if names is None:
             return None
@@ -101,35 +127,28 @@ class TiagoDoorBackend:
     def execute(self, policy: Any, context: Any = None) -> dict[str, Any]:
         """Run the door task(s); returns the metrics dict (see the spec docstring)."""
         columns = self.output_columns(policy, context)
-        out_dir = _get(context, "out_dir")
-        out_dir = Path(out_dir) if out_dir is not None else None
-        if out_dir is not None:
-            out_dir.mkdir(parents=True, exist_ok=True)
-        target = self.config.get("target_angle_deg") or _target_from_task(_get(context, "task")) or 80.0
+        files = _outputs_of(context)
+        target = self.config.get("target_angle_deg") or _target_from_attributes(context) or 80.0
         adapt = _get(context, "adapt")
         if not callable(adapt) and self.config.get("via_points"):
             adapt = self.via_point_adapter(policy, float(self.config.get("via_variance", 1e-5)), columns=columns)
         progress = _progress_fn(_get(context, "progress"))
         results: list[DoorRunResult] = []
         configs = self.run_configs(float(target))
-        for i, cfg in enumerate(configs):
-            def prog(frac: float, msg: str, i: int = i) -> None:
-                if progress is not None:
-                    progress((i + frac) / len(configs), f"r={cfg.door.radius:g} m: {msg}")
+        with tempfile.TemporaryDirectory(prefix="lfdkit-tiago-") as scratch:
+            frames_dir = Path(scratch) if files is not None else None  # rendered here, then copied in
+            for i, cfg in enumerate(configs):
+                def prog(frac: float, msg: str, i: int = i) -> None:
+                    if progress is not None:
+                        progress((i + frac) / len(configs), f"r={cfg.door.radius:g} m: {msg}")
 
-            results.append(run_door(policy, cfg, out_dir, adapt=adapt if callable(adapt) else None,
-                                    progress=prog, tag=f"_r{cfg.door.radius:g}", columns=columns))
-        metrics = self._metrics(results, configs)
-        artifacts: list[str] = [f for r in results for f in r.frames]
-        if out_dir is not None:
-            artifacts += self._plots(results, configs, out_dir)
-            art = _get(context, "artifacts")
-            if isinstance(art, list):
-                for f in artifacts:
-                    try:
-                        art.append(str(Path(f).relative_to(out_dir)))
-                    except ValueError:
-                        art.append(str(f))
+                results.append(run_door(policy, cfg, frames_dir, adapt=adapt if callable(adapt) else None,
+                                        progress=prog, tag=f"_r{cfg.door.radius:g}", columns=columns))
+            metrics = self._metrics(results, configs)
+            if files is not None:
+                for f in (f for r in results for f in r.frames):
+                    files.copy_in(f)  # registered, then written under a temporary name, then moved
+                self._plots(results, configs, files)
         return metrics
 
     @staticmethod
@@ -183,7 +202,9 @@ class TiagoDoorBackend:
         }
 
     @staticmethod
-    def _plots(results: list[DoorRunResult], configs: list[DoorRunConfig], out_dir: Path) -> list[str]:
+    def _plots(results: list[DoorRunResult], configs: list[DoorRunConfig], files: Any) -> list[str]:
+        """``tiago_door_angle.png`` and ``tiago_admittance.png``, written through ``files``
+        (:class:`lfdkit.context.RunOutputs`); their names."""
         import matplotlib
 
         matplotlib.use("Agg")
@@ -201,8 +222,11 @@ class TiagoDoorBackend:
         ax[1].set_ylabel("|F_ext| at the hand [N]")
         ax[1].set_xlabel("t [s]")
         fig.tight_layout()
-        p1 = out_dir / "tiago_door_angle.png"
-        fig.savefig(p1, dpi=90)
-        plt.close(fig)
-        p2 = plot_role_adaptation(out_dir / "tiago_admittance.png", configs[0].admittance)
-        return [str(p1), str(p2)]
+        try:
+            with files.file("tiago_door_angle.png") as path:
+                fig.savefig(path, dpi=90, format="png")
+        finally:
+            plt.close(fig)
+        with files.file("tiago_admittance.png") as path:
+            plot_role_adaptation(path, configs[0].admittance)
+        return ["tiago_door_angle.png", "tiago_admittance.png"]

@@ -74,12 +74,15 @@ class TiagoBackendSpec(ComponentSpec):
     ``lfdkit.data.synthetic_door``).  If the policy has ``output_names``, columns
     are picked by name.
 
-    ``context`` (object attributes or mapping keys, all optional): ``out_dir``
-    (pathlib.Path; frames and plots are written there and their names appended
-    to ``context.artifacts`` when it is a list), ``rng``, ``progress`` (a callable
-    ``progress(fraction, message)`` or an object with ``note(text)``), ``task``
-    (the target angle is read from ``task.demonstrations.target_angle_deg`` when
-    ``target_angle_deg`` is not set), and ``adapt``: a callable
+    ``context``: the run's :class:`lfdkit.context.ExecutionContext` (object
+    attributes, or mapping keys when the backend is used on its own, all optional):
+    ``files`` (the run's outputs: frames and plots are registered there before they
+    are written; on its own, ``out_dir`` (pathlib.Path) and ``artifacts`` (a list
+    the names are added to)), ``outputs`` (the policy's output names), ``attributes``
+    (the demonstrations' common attributes: the door's target angle is their
+    ``target_angle``, rad, as ``synthetic_door`` records it, when
+    ``target_angle_deg`` is not set; else 80 deg), ``progress`` (a callable
+    ``progress(fraction, message)`` or an object with ``note(text)``), and ``adapt``: a callable
     ``adapt(phases (k,), poses (k, 3)) -> new policy`` called every
     ``adapt_period_s`` with the hand poses observed so far (forward kinematics);
     without it the plain policy is executed (or, with ``via_points: true``, the
@@ -96,7 +99,7 @@ class TiagoBackendSpec(ComponentSpec):
     kind: ClassVar[str] = "backend"
     type: Literal["pybullet_tiago"] = "pybullet_tiago"
     door_radii: list[DoorRadius] = Field([0.55, 0.75], min_length=1, description="door radii to open, m (0.3-0.9)")
-    target_angle_deg: PositiveFloat | None = Field(None, lt=120, description="door target angle, deg (default: the task's)")
+    target_angle_deg: PositiveFloat | None = Field(None, lt=120, description="door target angle, deg (default: the demonstrations' target_angle attribute, else 80)")
     hinge_damping: NonNegativeFloat = Field(3.0, le=100, description="viscous hinge damping, N m s/rad")
     hinge_friction: NonNegativeFloat = Field(0.2, le=50, description="Coulomb hinge friction, N m")
     door_mass: PositiveFloat = Field(8.0, le=100, description="door panel mass, kg")

@@ -1,0 +1,1 @@
+"""Example lfdkit plugin: the ``uniform_phase`` aligner."""

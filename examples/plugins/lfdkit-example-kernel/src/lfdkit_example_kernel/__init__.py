@@ -1,0 +1,1 @@
+"""Example lfdkit plugin: the Laplace kernel (``type: laplace``)."""

@@ -1,0 +1,1 @@
+"""Example lfdkit plugin: a point-mass robot backend (``execute: {type: point_mass}``)."""

@@ -1,0 +1,1 @@
+"""Active learning from demonstration: which demonstration to ask for next (thesis ch. 10)."""

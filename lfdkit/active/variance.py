@@ -1,0 +1,67 @@
+"""Expected reduction of integrated predictive variance from one more demonstration (numerics).
+
+A GP policy's posterior covariance after observing ``y`` at new inputs ``X_c`` does not depend
+on the values observed (hyperparameters fixed), so the benefit of a demonstration at a
+candidate setting is known before it is made. With the current posterior over the region of
+interest ``R`` and the candidate's inputs ``C`` (the latent, i.e. learnable, part ``S`` and the
+observation noise ``N_c`` at ``C``, both from the policy's own predictive), the posterior
+covariance after the demonstration is ``S_RR - S_RC (S_CC + N_c)^-1 S_CR`` (Gaussian
+conditioning, thesis 6.102 applied twice), so the reduction of the variance at each region
+point is the diagonal of ``S_RC (S_CC + N_c)^-1 S_CR``.
+
+The score of a candidate is the *integrated variance reduction* (IVR): the mean over the
+region points of that reduction, as a fraction of the mean current variance, averaged over the
+outputs (a fraction, so outputs in different units weigh alike). Cholesky with jitter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+
+
+@dataclass(frozen=True)
+class Reduction:
+    """IVR of one candidate: ``score`` (fraction in [0, 1]), and per output (m,) the mean current
+    variance over the region ``current`` and its expected mean reduction ``reduction``."""
+
+    score: float
+    current: np.ndarray
+    reduction: np.ndarray
+
+
+def _factor(A: np.ndarray) -> tuple[np.ndarray, bool]:
+    A = 0.5 * (A + A.T)
+    scale = float(np.mean(np.diag(A))) or 1.0
+    for jitter in (0.0, 1e-12, 1e-10, 1e-8, 1e-6):
+        try:
+            return cho_factor(A + jitter * scale * np.eye(len(A)), lower=True)
+        except np.linalg.LinAlgError:
+            continue
+    raise np.linalg.LinAlgError("the candidate's predictive covariance is not positive definite")
+
+
+def integrated_variance_reduction(latent_cov: np.ndarray, noise_var: np.ndarray, n_region: int) -> Reduction:
+    """IVR from a joint prediction over ``[region (R rows); candidate (C rows)]``.
+
+    Args:
+        latent_cov: (m, R + C, R + C) covariance of the learnable part, per output.
+        noise_var: (R + C, m) observation noise variance (only the candidate rows are used).
+        n_region: R, the number of region rows (first in the joint prediction).
+    """
+    m = latent_cov.shape[0]
+    R = n_region
+    current = np.empty(m)
+    reduction = np.empty(m)
+    for j in range(m):
+        S = latent_cov[j]
+        S_RR_diag = np.diag(S)[:R]
+        S_RC = S[:R, R:]
+        S_CC = S[R:, R:] + np.diag(noise_var[R:, j])
+        V = cho_solve(_factor(S_CC), S_RC.T)  # (C, R)
+        current[j] = float(np.mean(np.maximum(S_RR_diag, 0.0)))
+        reduction[j] = float(np.mean(np.maximum(np.einsum("rc,cr->r", S_RC, V), 0.0)))
+    frac = np.where(current > 0, reduction / np.where(current > 0, current, 1.0), 0.0)
+    return Reduction(float(np.mean(np.clip(frac, 0.0, 1.0))), current, reduction)
