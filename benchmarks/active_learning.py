@@ -58,8 +58,8 @@ def fit(demos, seed: int):
     from lfdkit.inputs import InputSchema, Variable
 
     policy = lfdkit.build("policy", {"type": "gp", "noise": 0.001, "restarts": 2, "seed": seed, "kernel": {
-        "type": "product", "kernels": [{"type": "se", "lengthscale": 0.2, "active_dims": [0]},
-                                       {"type": "se", "lengthscale": 0.3, "active_dims": [1]}]}})
+        "type": "product", "kernels": [{"type": "se", "lengthscale": 0.2, "active_dims": [0], "bounds": {"lengthscale": [0.05, 5.0]}},
+                                       {"type": "se", "lengthscale": 0.3, "active_dims": [1], "bounds": {"lengthscale": [0.1, 10.0]}}]}})
     X, Y, _ = design(demos)
     policy.fit(X, Y)
     policy.input_schema = InputSchema([Variable("phase"), Variable("radius")])

@@ -27,6 +27,9 @@ average before and after, and whether the targets hold (fit of N rows < 120 s an
 NLPD within 2% of the exact GP's on the subset).
 
 Run: ``python benchmarks/sparse.py [--n 100000] [--subset 5000] [--cases ...] [--out FILE]``.
+``fit_cpu_s`` (process CPU time of the single-threaded fit) is reported beside the wall time:
+on a shared machine the wall time mostly measures the other load. Measured figures and the
+load they were measured at: docs/sparse.md.
 """
 
 from __future__ import annotations

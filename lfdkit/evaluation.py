@@ -66,6 +66,15 @@ class OnlineAdaptationOptions(BaseModel):
                                                               "(1 to 1000000: more would not fit in memory)")
 
 
+class LeaveOneOutOptions(BaseModel):
+    """``evaluate.options`` of ``leave_one_out``."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    within: str | None = Field(None, min_length=1, description="a demonstration attribute (e.g. shape): each fold "
+                               "trains only on the demonstrations with the held-out one's value of it")
+
+
 def protocols() -> dict[str, Any]:
     """The registered evaluation protocols: name -> :class:`lfdkit.contracts.EvaluationProtocol`."""
     from lfdkit.registry import get_registry
@@ -200,18 +209,36 @@ def _score(ctx: RunContext, policy: Any, test: Dataset, alignment: Any = None) -
     X, Y = ctx.test_design(test, alignment, policy)
     pred = policy.predict(X)
     names = ctx.task.evaluate.metrics
-    scores = {name: score(name, Y, pred) for name in names}
-    per_output = {name: dict(zip(ctx.task.outputs, score_per_output(name, Y, pred).tolist())) for name in names}
-    return {"scores": scores, "per_output": per_output, "X": X, "Y": Y,
+    skipped = unscorable_metrics(names, policy)
+    scores: dict[str, float | None] = {name: None if name in skipped else score(name, Y, pred) for name in names}
+    per_output = {name: dict(zip(ctx.task.outputs, score_per_output(name, Y, pred).tolist())) for name in names
+                  if name not in skipped}
+    return {"scores": scores, "per_output": per_output, "skipped": skipped, "X": X, "Y": Y,
             "mean": np.asarray(pred.mean), "var": np.asarray(pred.var),
             "names": list(test.names), "lengths": [len(d) for d in test]}
 
 
+def unscorable_metrics(names: list[str], policy: Any) -> dict[str, str]:
+    """Metric name -> why it is not computed for ``policy``: those whose ``needs_variance`` is
+    True, for a policy that declares ``predicts_variance = False`` (e.g. a DMP)."""
+    if getattr(policy, "predicts_variance", True):
+        return {}
+    return {name: f"not computed: the policy ({getattr(policy, 'type_name', '') or type(policy).__name__}) "
+                  "predicts no variance (predicts_variance = False) and the metric needs one"
+            for name in names if getattr(metric(name), "needs_variance", False)}
+
+
 def _summarise(ctx: RunContext, folds: list[tuple[str, dict[str, Any]]], prefix: str = "") -> None:
     """Mean metrics (and per-fold lists) into ``ctx.metrics`` under ``prefix``; per output as
-    ``<prefix><metric>[<output>]``."""
+    ``<prefix><metric>[<output>]``. A metric not computed for the policy (:func:`unscorable_metrics`)
+    is null, without per-fold or per-output values, and its reason is in ``details.metric_notes``."""
     names = ctx.task.evaluate.metrics
     for name in names:
+        skipped = [f["skipped"][name] for _, f in folds if name in f.get("skipped", {})]
+        if skipped:
+            ctx.metrics[f"{prefix}{name}"] = None
+            ctx.details.setdefault("metric_notes", {})[f"{prefix}{name}"] = skipped[0]
+            continue
         values = [f["scores"][name] for _, f in folds]
         ctx.metrics[f"{prefix}{name}"] = float(np.mean(values))
         if len(folds) > 1:
@@ -326,7 +353,20 @@ def _leave_one_out(ctx: RunContext) -> list[Fold]:
     data = _learning_set(ctx)
     if len(data) < 2:
         raise DataError("evaluate: leave_one_out needs at least 2 demonstrations")
-    return [(held.name, rest, Dataset([held])) for held, rest in data.leave_one_out()]
+    within = protocol_options(ctx).within
+    if within is None:
+        return [(held.name, rest, Dataset([held])) for held, rest in data.leave_one_out()]
+    # leave one out within each group: the held-out demonstration's group, less itself, is learnt from
+    groups = strata(data, [within])
+    small = [f"{key[0]!r} ({len(names)})" for key, names in groups.items() if len(names) < 2]
+    if small:
+        raise DataError(f"evaluate.options.within: {within!r} groups with fewer than 2 demonstrations leave "
+                        f"nothing to learn from: {', '.join(small)}")
+    folds = []
+    for held in data:
+        rest = data.filter(lambda d, h=held: d.name != h.name and d.attrs[within] == h.attrs[within])
+        folds.append((held.name, rest, Dataset([held])))
+    return folds
 
 
 def _stratified_split(ctx: RunContext) -> tuple[Dataset, Dataset]:

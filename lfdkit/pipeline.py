@@ -222,11 +222,27 @@ def _report(ctx: RunContext) -> dict[str, Any]:
             "artifacts": sorted(set(ctx.artifacts)),
         }
     report["timings_s"] = {k: round(v, 4) for k, v in ctx.progress.timings.items()}
-    data = (json.dumps(report, indent=2, allow_nan=False) + "\n").encode("utf-8")
     if ctx.folder is None:
         raise LfdkitError("report: the output folder is not prepared")
+    if ctx.task.report.html:
+        _write_html(ctx, report)
+    data = (json.dumps(report, indent=2, allow_nan=False) + "\n").encode("utf-8")
     ctx.folder.write_report(data)  # last, atomically: report.json exists only after a successful run
     return report
+
+
+def _write_html(ctx: RunContext, report: dict[str, Any]) -> None:
+    """``report.html`` (:mod:`lfdkit.report.html`): registered, then written, before
+    ``report.json``; the report's artifact list then names it too."""
+    import yaml
+
+    from lfdkit.report.html import render
+
+    task_text = yaml.safe_dump(ctx.task.model_dump(mode="json"), sort_keys=False, allow_unicode=True)
+    assert ctx.folder is not None
+    with ctx.output_file("report.html") as path:
+        path.write_text(render(report, ctx.folder.path, task_text), encoding="utf-8")
+    report["artifacts"] = sorted(set(ctx.artifacts))
 
 
 @contextmanager

@@ -15,10 +15,20 @@ _FOLDS_USE = frozenset({"variants", "splits", "metrics", "test_alignment"})
 
 class LeaveOneOut(EvaluationProtocol):
     """Refit (alignment and policy) without each demonstration in turn and score on every recorded
-    sample of the held-out one; then the named splits; the same folds for every variant."""
+    sample of the held-out one; then the named splits; the same folds for every variant. Option
+    ``within`` (a demonstration attribute): learn each fold only from the other demonstrations of
+    the held-out one's group (``within: shape``: leave one out within each LASA shape)."""
 
     name = "leave_one_out"
     uses = _FOLDS_USE
+
+    @property
+    def options(self) -> Any:  # type: ignore[override]
+        """``within``: a demonstration attribute (e.g. ``shape``); each fold then trains only on the
+        other demonstrations with the held-out one's value of it (LASA: per shape)."""
+        from lfdkit.evaluation import LeaveOneOutOptions
+
+        return LeaveOneOutOptions
 
     def run(self, context: Any) -> None:
         from lfdkit.evaluation import leave_one_out_folds, run_with_variants

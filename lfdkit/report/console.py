@@ -39,4 +39,5 @@ def print_summary(report: dict[str, Any], out: Path) -> None:
     console.print(table)
     for line in fit_warning_lines(report):
         console.print(Text.assemble(("warning:", "yellow"), f" fit: {line}"), soft_wrap=True)
-    console.print(f"report: {out / 'report.json'}")
+    console.print(f"report: {out / 'report.json'}" + (f" (open {out / 'report.html'} in a browser)"
+                                                      if "report.html" in report.get("artifacts", []) else ""))

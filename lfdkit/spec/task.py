@@ -257,6 +257,8 @@ class ReportSpec(_Strict):
 
     plots: bool = Field(True, description="write PNG plots into the output folder")
     dpi: PositiveInt = Field(110, le=MAX_DPI, description="resolution of the PNG plots")
+    html: bool = Field(True, description="write report.html: one self-contained page (metrics, plots, "
+                       "robot animation, the task) that opens offline in a browser")
 
 
 class TaskSpec(_Strict):

@@ -44,6 +44,23 @@ def test_page_is_self_contained_and_escaped(tmp_path):
     assert "http://" not in page and "https://" not in page
 
 
+def test_a_run_writes_report_html_and_lists_it(task_file, tmp_path):
+    import json
+
+    import lfdkit
+
+    text = task_file.read_text().replace("report:\n  plots: false\n", "report:\n  plots: true\n")
+    task_file.write_text(text)
+    report = lfdkit.run(task_file, out=tmp_path / "run")
+    page = (tmp_path / "run" / "report.html").read_text(encoding="utf-8")
+    assert "report.html" in report["artifacts"]
+    assert "report.html" in json.loads((tmp_path / "run" / "report.json").read_text())["artifacts"]
+    assert "rmse" in page and page.count("data:image/png;base64,") >= 1
+    task_file.write_text(text.replace("plots: true", "plots: true\n  html: false"))
+    report = lfdkit.run(task_file, out=tmp_path / "run2")
+    assert not (tmp_path / "run2" / "report.html").exists() and "report.html" not in report["artifacts"]
+
+
 CHROMIUM = shutil.which("chromium")
 CHROMEDRIVER = shutil.which("chromedriver")
 

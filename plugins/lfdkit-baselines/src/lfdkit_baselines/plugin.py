@@ -72,12 +72,15 @@ class KMPSpec(PolicySpec):
         "auto", description="covariance regularisation lambda_Sigma (4.71); auto: the value at which the KMP "
         "reproduces its reference's mean variance at the reference points")
     seed: NonNegativeInt = Field(0, description="seed of the GMM's EM initialisation")
+    standardize: bool = Field(True, description="fit the KMP on outputs centred on their training mean and "
+                              "divided by their training standard deviation, so that lambda_mean does not "
+                              "depend on the output units (the kernel has unit variance and zero mean)")
 
     def build(self) -> Any:
         from lfdkit_baselines.policies import KMPPolicy
 
         return KMPPolicy(self.n_components, self.n_reference, self.lengthscale, self.lambda_mean,
-                         self.lambda_cov, self.seed)
+                         self.lambda_cov, self.seed, self.standardize)
 
 
 @hookimpl

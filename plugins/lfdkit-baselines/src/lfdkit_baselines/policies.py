@@ -334,8 +334,12 @@ class KMPPolicy(_PhasePolicy):
     native_via_points = True
 
     def __init__(self, n_components: int = 5, n_reference: int = 100, lengthscale: float = 0.05,
-                 lambda_mean: float = 1.0, lambda_cov: float | str = "auto", seed: int = 0):
+                 lambda_mean: float = 1.0, lambda_cov: float | str = "auto", seed: int = 0,
+                 standardize: bool = True):
         super().__init__()
+        self.standardize = bool(standardize)
+        self._offset = np.zeros(0)
+        self._scale = np.zeros(0)
         self.n_components = int(n_components)
         self.n_reference = int(n_reference)
         self.lengthscale = float(lengthscale)
@@ -349,7 +353,22 @@ class KMPPolicy(_PhasePolicy):
     def to_spec(self) -> dict[str, Any]:
         return {"type": "kmp", "n_components": self.n_components, "n_reference": self.n_reference,
                 "lengthscale": self.lengthscale, "lambda_mean": self.lambda_mean, "lambda_cov": self.lambda_cov,
-                "seed": self.seed}
+                "seed": self.seed, "standardize": self.standardize}
+
+    # The KMP's kernel k(x, x') I_D has unit signal variance and zero prior mean (4.68), so its
+    # mean (4.69) shrinks the reference towards 0 by K (K + lambda_mean Sigma)^-1: lambda_mean
+    # is in units of 1 / output^2 and a fixed value means something else for mm and for m
+    # (on LASA in mm, Sigma ~ 10 mm^2 against k = 1 pulled the mean far towards the origin).
+    # With ``standardize`` the KMP works on outputs centred on their training mean and divided
+    # by their training standard deviation (per output), so lambda_mean = 1 means the same for
+    # every unit; predictions are mapped back (mean c + s m', covariance S C' S).
+    def _to_model(self, mu: np.ndarray, Sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        inv = 1.0 / self._scale
+        return (mu - self._offset) * inv, Sigma * inv[:, None] * inv[None, :]
+
+    def _from_model(self, mean: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = self._scale
+        return self._offset + mean * s, cov * s[:, None] * s[None, :]
 
     def _make(self, reference: Any, lambda_cov: float) -> Any:
         from lfdkit_baselines.kmp import KMP, se_kernel
@@ -360,10 +379,18 @@ class KMPPolicy(_PhasePolicy):
     def fit(self, X: np.ndarray, Y: np.ndarray, groups: np.ndarray | None = None) -> "KMPPolicy":
         from lfdkit_baselines.kmp import gmr_reference
 
+        from lfdkit_baselines.kmp import Reference
+
         s, Y = self._check_fit(X, Y)
-        reference = gmr_reference(s[:, None], Y, np.linspace(0.0, 1.0, self.n_reference), self.n_components,
-                                  seed=self.seed)
         self._D = Y.shape[1]
+        if self.standardize:
+            sd = Y.std(axis=0)
+            self._offset, self._scale = Y.mean(axis=0), np.where(sd > 0, sd, 1.0)
+        else:
+            self._offset, self._scale = np.zeros(self._D), np.ones(self._D)
+        raw = gmr_reference(s[:, None], Y, np.linspace(0.0, 1.0, self.n_reference), self.n_components,
+                            seed=self.seed)
+        reference = Reference(raw.x, *self._to_model(raw.mu, raw.Sigma))
         lam = self.lambda_cov
         if lam == "auto":
             from lfdkit_baselines.kmp import calibrated_lambda_cov, se_kernel
@@ -380,11 +407,14 @@ class KMPPolicy(_PhasePolicy):
         n, D = len(s), self._D
         if full_cov:
             mean, C = self._kmp.predict(s[:, None], full_cov=True)
+            mean = self._offset + mean * self._scale
+            sc = np.tile(self._scale, n)  # point-major, as C
+            C = C * sc[:, None] * sc[None, :]
             blocks = C.reshape(n, D, n, D)
             cov = np.stack([blocks[:, d, :, d] for d in range(D)])  # (D, n, n): per output
             var = np.stack([np.diag(c) for c in cov], axis=1)
             return self._prediction(mean, var, cov)
-        mean, cov = self._kmp.predict(s[:, None])
+        mean, cov = self._from_model(*self._kmp.predict(s[:, None]))
         return self._prediction(mean, np.diagonal(cov, axis1=1, axis2=2).copy(), None)
 
     def with_via_points(self, inputs: np.ndarray, outputs: np.ndarray, variance: np.ndarray) -> "KMPPolicy":
@@ -394,10 +424,11 @@ class KMPPolicy(_PhasePolicy):
 
         s = check_phase_inputs("kmp via-points", inputs)
         outputs, variance = _via_arrays("kmp", outputs, variance, self._D)
-        via = Reference(s[:, None], outputs, np.stack([np.diag(v) for v in variance]))
+        via = Reference(s[:, None], *self._to_model(outputs, np.stack([np.diag(v) for v in variance])))
         new = KMPPolicy(self.n_components, self.n_reference, self.lengthscale, self.lambda_mean,
-                        self.lambda_cov, self.seed)
+                        self.lambda_cov, self.seed, self.standardize)
         new._D, new.input_schema = self._D, self.input_schema
+        new._offset, new._scale = self._offset, self._scale
         new._kmp = self._kmp.with_via_points(via)
         new._lambda_cov_used = self._lambda_cov_used
         new._n_via = self._n_via + len(s)
@@ -407,7 +438,8 @@ class KMPPolicy(_PhasePolicy):
     def save(self, directory: str | Path) -> Path:
         r = self._kmp.reference
         return self._save(directory, {"via_points": self._n_via, "lambda_cov": self._lambda_cov_used},
-                          {"ref_x": r.x, "ref_mu": r.mu, "ref_Sigma": r.Sigma})
+                          {"ref_x": r.x, "ref_mu": r.mu, "ref_Sigma": r.Sigma, "offset": self._offset,
+                           "scale": self._scale})
 
     def load_state(self, meta: Any, arrays: Any, build_kernel: Any) -> None:
         from lfdkit_baselines.kmp import Reference
@@ -416,8 +448,11 @@ class KMPPolicy(_PhasePolicy):
         self._n_via = int(meta["state"]["via_points"])
         x, mu, S = (self._array(arrays, "ref_x", 2), self._array(arrays, "ref_mu", 2),
                     self._array(arrays, "ref_Sigma", 3))
-        if mu.shape[1] != self._D:
-            raise DataError("kmp: the saved reference does not fit the saved output count")
+        self._offset, self._scale = self._array(arrays, "offset", 1), self._array(arrays, "scale", 1)
+        if mu.shape[1] != self._D or self._offset.shape != (self._D,) or self._scale.shape != (self._D,):
+            raise DataError("kmp: the saved reference, offset or scale does not fit the saved output count")
+        if np.any(self._scale <= 0):
+            raise DataError("kmp: the saved output scales must be > 0")
         lam = float(meta["state"]["lambda_cov"])
         if not lam > 0:
             raise DataError(f"kmp: saved lambda_cov {lam} must be > 0")
