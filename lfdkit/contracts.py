@@ -138,6 +138,12 @@ class Policy(Protocol):
     ``fit`` takes (both ``False`` for a plain ``fit(X, Y)``); the pipeline reads them, it never
     inspects signatures. ``predicts_variance``: ``False`` for a deterministic policy (its
     ``var`` is then not a predictive variance, and the variance metrics are not computed).
+    ``native_via_points``: ``True`` for a policy with its own via-point rule (a movement
+    primitive: ProMP conditioning, KMP's extended reference); the ``via_points`` adaptation then
+    calls ``with_via_points(inputs (M, d), outputs (M, m), variance (M, m)) -> Policy`` (a new
+    policy, the given one unchanged; it saves and reloads as its own type) instead of
+    conditioning the policy's joint predictive. ``False`` (the GP policies): the operator
+    conditions ``predict(..., full_cov=True)``.
 
     Contract: :func:`lfdkit.testing.check_policy`.
     """
@@ -146,6 +152,7 @@ class Policy(Protocol):
     takes_groups: bool
     takes_derivatives: bool
     predicts_variance: bool
+    native_via_points: bool
 
     def fit(self, X: np.ndarray, Y: np.ndarray, **data: Any) -> "Policy": ...
 

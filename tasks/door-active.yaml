@@ -28,8 +28,10 @@ policy:
   kernel:
     type: product
     kernels:
-      - {type: se, lengthscale: 0.2, active_dims: [phase]}
-      - {type: se, lengthscale: 0.3, active_dims: [radius]}
+      # bounds keep L-BFGS-B out of the white-noise corner (lengthscales at 1e-5, seen on this
+      # data with 5 demonstrations: log marginal likelihood -257 against -107 inside the bounds)
+      - {type: se, lengthscale: 0.2, active_dims: [phase], bounds: {lengthscale: [0.05, 5.0]}}
+      - {type: se, lengthscale: 0.3, active_dims: [radius], bounds: {lengthscale: [0.1, 10.0]}}
   noise: 0.001
   restarts: 2
 evaluate:

@@ -5,9 +5,13 @@ on the values observed (hyperparameters fixed), so the benefit of a demonstratio
 candidate setting is known before it is made. With the current posterior over the region of
 interest ``R`` and the candidate's inputs ``C`` (the latent, i.e. learnable, part ``S`` and the
 observation noise ``N_c`` at ``C``, both from the policy's own predictive), the posterior
-covariance after the demonstration is ``S_RR - S_RC (S_CC + N_c)^-1 S_CR`` (Gaussian
-conditioning, thesis 6.102 applied twice), so the reduction of the variance at each region
-point is the diagonal of ``S_RC (S_CC + N_c)^-1 S_CR``.
+covariance after the demonstration is ``S_RR - S_RC (S_CC + N_c)^-1 S_CR``: the predictive
+covariance (thesis 6.99; with the noise at the new inputs, 6.102) of the current posterior
+conditioned once more, which equals refitting with ``C`` added to the training inputs (checked
+against scikit-learn in tests/active/test_active_variance.py). The reduction of the variance at
+each region point is therefore the diagonal of ``S_RC (S_CC + N_c)^-1 S_CR``; the noise is not
+reducible and is left out of the current variance. Thesis ch. 10 ("Interactive Learning") asks
+for a robot that knows when to request a demonstration; this is the criterion lfdkit uses.
 
 The score of a candidate is the *integrated variance reduction* (IVR): the mean over the
 region points of that reduction, as a fraction of the mean current variance, averaged over the
@@ -60,7 +64,7 @@ def integrated_variance_reduction(latent_cov: np.ndarray, noise_var: np.ndarray,
         S_RR_diag = np.diag(S)[:R]
         S_RC = S[:R, R:]
         S_CC = S[R:, R:] + np.diag(noise_var[R:, j])
-        V = cho_solve(_factor(S_CC), S_RC.T)  # (C, R)
+        V = cho_solve(_factor(S_CC), S_RC.T)  # (C, R): (S_CC + N_c)^-1 S_CR, Cholesky with jitter
         current[j] = float(np.mean(np.maximum(S_RR_diag, 0.0)))
         reduction[j] = float(np.mean(np.maximum(np.einsum("rc,cr->r", S_RC, V), 0.0)))
     frac = np.where(current > 0, reduction / np.where(current > 0, current, 1.0), 0.0)

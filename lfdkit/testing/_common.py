@@ -76,6 +76,7 @@ class PointMassPolicy:
     input_schema = None
     takes_groups = takes_derivatives = False
     predicts_variance = True
+    native_via_points = False
 
     def __init__(self, start: Sequence[float], goal: Sequence[float], output_names: Sequence[str] | None = None,
                  var: float = 1e-4):

@@ -43,6 +43,7 @@ class MeanPolicy:
     input_schema = None
     takes_groups = takes_derivatives = False
     predicts_variance = True
+    native_via_points = False
     jitter_on_load = 0.0
     negative_var = False
 

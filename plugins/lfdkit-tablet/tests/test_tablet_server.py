@@ -100,6 +100,15 @@ def test_interface_reads_the_folder(server, tmp_path):
     assert all(len(d.t) == 5 for d in built.load(base_dir=tmp_path.parent))
 
 
+def test_interface_contract(server, tmp_path):
+    from lfdkit.testing import check_interface
+
+    _request(server)
+    _request(server, body=dict(PAYLOAD, variables={"letter": "S", "size": 3}))
+    demos = check_interface({"type": "tablet", "folders": [tmp_path.name]}, base_dir=tmp_path.parent)
+    assert len(demos) == 2
+
+
 def test_interface_errors(tmp_path):
     with pytest.raises(DataError, match="no such folder"):
         TabletSource(folders=("missing",)).load(base_dir=tmp_path)

@@ -10,13 +10,13 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field, field_validator
 
-from lfdkit.plugin import Command, ComponentSpec, LfdkitError, PositiveInt, hookimpl
+from lfdkit.plugin import Command, InterfaceSpec, LfdkitError, PositiveInt, hookimpl
 
 #: the task variables asked for by default: those of tasks/letters.yaml
 DEFAULT_VARIABLES = ("letter=C,G,N,S", "size=2,3,4,5,6")
 
 
-class TabletSpec(ComponentSpec):
+class TabletSpec(InterfaceSpec):
     """Handwritten demonstrations recorded with ``lfdkit record tablet`` (one ``.npz`` per
     demonstration; channels ``x``, ``y`` in mm with ``y`` up and the origin at the end point,
     ``pressure``, ``tilt_x``, ``tilt_y`` in degrees, ``stroke``; the task variables the page asked
@@ -27,7 +27,7 @@ class TabletSpec(ComponentSpec):
         resample: this many evenly spaced samples in time per demonstration (default: as recorded).
     """
 
-    kind: ClassVar[str] = "interface"
+    file_fields: ClassVar[tuple[str, ...]] = ("folders",)
     type: Literal["tablet"] = "tablet"
     folders: list[str] = Field(min_length=1, description="folders written by `lfdkit record tablet --out`, "
                                "relative to the task file's folder")

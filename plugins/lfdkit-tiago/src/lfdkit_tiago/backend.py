@@ -23,6 +23,7 @@ import numpy as np
 from .admittance import AdmittanceParams
 from .door import DoorParams
 from .door_task import OUTPUTS, DoorRunConfig, DoorRunResult, run_door
+from .stiffness_schedule import StiffnessScheduleParams
 
 
 def _get(context: Any, name: str, default: Any = None) -> Any:
@@ -83,11 +84,15 @@ class TiagoDoorBackend:
 
     def __init__(self, config: Mapping[str, Any]) -> None:
         self.config = dict(config)
+        self.last_results: list[DoorRunResult] = []
 
     def run_configs(self, target_deg: float) -> list[DoorRunConfig]:
         c = self.config
         adm = dict(c.get("admittance") or {})
         adm.pop("stability_test", None)
+        stiff = dict(c.get("stiffness") or {})
+        schedule = (StiffnessScheduleParams(**{k: v for k, v in stiff.items() if k != "mode"})
+                    if stiff.get("mode") == "variance" else None)
         configs = []
         for r in c.get("door_radii", [0.55]):
             door = DoorParams(radius=float(r), hinge_damping=c.get("hinge_damping", 3.0),
@@ -100,6 +105,7 @@ class TiagoDoorBackend:
                 torso_height=c.get("torso_height", 0.2), kinematics=c.get("kinematics", "pytorch_kinematics"),
                 policy_samples=c.get("policy_samples", 401), frames=c.get("frames", 4),
                 image_size=tuple(c.get("image_size", (320, 240))), arc_retarget=c.get("arc_retarget", True),
+                stiffness=schedule,
             ))
         return configs
 
@@ -144,6 +150,7 @@ class TiagoDoorBackend:
 
                 results.append(run_door(policy, cfg, frames_dir, adapt=adapt if callable(adapt) else None,
                                         progress=prog, tag=f"_r{cfg.door.radius:g}", columns=columns))
+            self.last_results = results  # per-tick logs of the last execute (benchmarks/stiffness.py)
             metrics = self._metrics(results, configs)
             if files is not None:
                 for f in (f for r in results for f in r.frames):
@@ -193,6 +200,8 @@ class TiagoDoorBackend:
             "ee_tracking_rmse_m_per_radius": [r.ee_tracking_rmse_m for r in results],
             "setpoint_tracking_rmse_m": float(max(r.setpoint_tracking_rmse_m for r in results)),
             "peak_force_n": float(max(r.peak_force_n for r in results)),
+            "force_integral_n_s": float(max(r.force_integral_n_s for r in results)),
+            "force_integral_n_s_per_radius": [r.force_integral_n_s for r in results],
             "joint_limit_violations": int(sum(r.joint_limit_violations for r in results)),
             "wbc_tick_median_ms": float(np.median(ticks)),
             "wbc_tick_p95_ms": float(np.percentile(ticks, 95)),

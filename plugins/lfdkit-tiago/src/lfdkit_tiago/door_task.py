@@ -32,6 +32,7 @@ from .controller import UpperBodyController
 from .door import DoorParams, DoorSim, arc_pose, fit_door_radius, grasp_rotation, task_to_world, world_to_task
 from .kinematics import HOME_Q
 from .sim import TiagoSim, connect
+from .stiffness_schedule import StiffnessSchedule, StiffnessScheduleParams
 
 OUTPUTS = ("x", "z", "theta")
 
@@ -62,6 +63,7 @@ class DoorRunConfig:
     max_hand_speed: float = 0.4  # m/s, slew limit of the reference (x, z): a jumping policy mean is smoothed
     max_hand_rate: float = 1.0  # rad/s, slew limit of the reference theta
     leash: float = 0.05  # m, the set-point x0 is kept within this distance of the measured TCP
+    stiffness: StiffnessScheduleParams | None = None  # None: constant leader stiffness (the admittance's k_max)
 
 
 @dataclass
@@ -88,6 +90,19 @@ class DoorRunResult:
     time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) per tick
     angle_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) door angle
     force_n: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) |F_ext|
+    phase: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) policy phase s
+    stiffness_n_m: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) translational k(t), N/m
+    stiffness_rot: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (T,) rotational k(t), N m/rad
+    schedule: StiffnessSchedule | None = None  # the variance schedule (grid, variances, K*), if any
+
+    @property
+    def force_integral_n_s(self) -> float:
+        """Integral of |F_ext| over the run (trapezoid over the ticks), N s."""
+        f = np.asarray(self.force_n, float)
+        if f.size < 2:
+            return 0.0
+        dt = float(self.time_s[1] - self.time_s[0])
+        return float(dt * (f.sum() - 0.5 * (f[0] + f[-1])))
 
     def metrics(self) -> dict[str, Any]:
         """Flat dict of numbers (and lists) for the lfdkit report."""
@@ -225,14 +240,21 @@ def run_door(policy: Any, cfg: DoorRunConfig, out_dir: Path | None = None,
     """
     wall0 = time.perf_counter()
     grid = PolicyGrid(policy, cfg.policy_samples, columns)  # a policy of the wrong shape fails before PyBullet starts
+    schedule = None
+    if cfg.stiffness is not None:  # the learnt policy's own variance (not an adapted one's)
+        var = np.asarray(policy.predict(grid.s[:, None]).var, float).reshape(len(grid.s), -1)
+        cols = ([list(policy.output_names).index(o) for o in OUTPUTS] if getattr(policy, "output_names", None)
+                is not None else columns if columns is not None else [0, 1, 2])
+        schedule = StiffnessSchedule(grid.s, var[:, cols], cfg.stiffness)
     cid = connect()
     try:
-        return _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug, on_tick, columns)
+        return _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug, on_tick, columns, schedule)
     finally:
         p.disconnect(cid)
 
 
-def _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_tick=None, columns=None) -> DoorRunResult:
+def _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_tick=None, columns=None,
+         schedule=None) -> DoorRunResult:
     dt = 1.0 / cfg.control_hz
     p.setTimeStep(dt, physicsClientId=cid)
     plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
@@ -290,6 +312,7 @@ def _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_ti
     frame_ticks = set(np.linspace(0, int(cfg.duration / dt), max(cfg.frames, 0)).astype(int).tolist()) if out_dir else set()
     frames: list[str] = []
     tick_ms, cascade_ms, ee_err, sp_err, forces, angles = [], [], [], [], [], []
+    phases, k_log = [], []
     obs_s, obs_x = [], []
     violations, adapted, reached = 0, 0, False
     radius_fit: float | None = None
@@ -320,6 +343,8 @@ def _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_ti
         tw_d = np.concatenate([rate[0] * lay.pull + rate[1] * lay.to_hinge, [0.0, 0.0, lay.open_sign * rate[2]]])
         T_now = ctrl.ee_kin.fk(sim.q())[0]
         wrench = ft.update(T_now[:3, 3])
+        if schedule is not None:  # leader stiffness K(t) from the variance, thesis 4.4.3 (5.35)
+            adm.kmax = schedule.step(s, dt)
         adm.step(dt, wrench)
         p0, R0, tw0 = adm.setpoint(p_d, R_d, tw_d)
         gap = p0 - T_now[:3, 3]
@@ -341,6 +366,8 @@ def _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_ti
         sp_err.append(np.linalg.norm(T_now[:3, 3] - p0))
         forces.append(float(np.linalg.norm(wrench[:3])))
         angles.append(math.degrees(door.angle()))
+        phases.append(s)
+        k_log.append(adm.stiffness())
         if k in frame_ticks and out_dir is not None:
             frames.append(_render(cid, Path(out_dir) / f"tiago_door{tag}_{len(frames)}.png", cfg.image_size, lay.grasp))
         if t >= next_adapt and t <= cfg.duration:
@@ -389,6 +416,8 @@ def _run(cid, grid, cfg, out_dir, adapt, progress, tag, wall0, debug=None, on_ti
         observed_phase=np.array(obs_s), observed_pose=np.array(obs_x).reshape(-1, 3),
         adapted=adapted, reached=reached, radius_fit=radius_fit, wall_s=time.perf_counter() - wall0,
         limit_excursion=worst, time_s=np.arange(len(angles)) * dt, angle_deg=np.array(angles), force_n=np.array(forces),
+        phase=np.array(phases), stiffness_n_m=np.array([kk[0] for kk in k_log]),
+        stiffness_rot=np.array([kk[3] for kk in k_log]), schedule=schedule,
     )
 
 

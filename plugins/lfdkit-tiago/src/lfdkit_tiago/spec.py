@@ -5,7 +5,7 @@ from __future__ import annotations
 import warnings
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from lfdkit.spec.base import ComponentSpec
 from lfdkit.spec.types import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt, UnitFloat
@@ -50,6 +50,40 @@ class AdmittanceSpec(BaseModel):
             if getattr(self, hi) < getattr(self, lo):
                 raise ValueError(f"{hi} ({getattr(self, hi):g}) must be >= {lo} ({getattr(self, lo):g}): "
                                  "the leader stiffness is the larger one")
+        return self
+
+
+class StiffnessSpec(BaseModel):
+    """How the leader stiffness (k_max of (5.35)) is chosen along the phase.
+
+    ``constant``: the admittance's k_max / k_max_rot (the other keys are not used).
+    ``variance``: K in [k_min, k_max] from the policy's predictive variance along the phase,
+    linear in log variance, stiff where it is small (thesis 4.4.3); translation from
+    var_x + var_z, rotation from var_theta; rises limited to ``rate`` (map and stability:
+    ``lfdkit_tiago.stiffness_schedule``, docs/tiago.md). Checked at validation against (5.40)
+    with the rise rate added: c1 c4 (k_max - admittance.k_min)/4 + rate < 4 zeta k_f^1.5/(sqrt(m)(1 + 2 zeta^2)).
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    mode: Literal["constant", "variance"] = Field("constant", description="constant or variance-scheduled leader stiffness")
+    k_min: PositiveFloat = Field(200.0, le=1e5, description="leader stiffness where the variance is largest, N/m")
+    k_max: PositiveFloat = Field(600.0, le=1e5, description="leader stiffness where the variance is smallest, N/m")
+    k_min_rot: PositiveFloat = Field(20.0, le=1e4, description="rotational k_min, N m/rad")
+    k_max_rot: PositiveFloat = Field(60.0, le=1e4, description="rotational k_max, N m/rad")
+    rate: NonNegativeFloat = Field(40.0, le=1e6, description="largest rise rate of the scheduled stiffness, N/(m s)")
+    rate_rot: NonNegativeFloat = Field(4.0, le=1e5, description="largest rise rate, rotation, N m/(rad s)")
+    var_lo: PositiveFloat | None = Field(None, description="x+z variance mapped to k_max, m^2 (default: smallest along the phase)")
+    var_hi: PositiveFloat | None = Field(None, description="x+z variance mapped to k_min, m^2 (default: largest along the phase)")
+    var_lo_rot: PositiveFloat | None = Field(None, description="theta variance mapped to k_max_rot, rad^2 (default: smallest)")
+    var_hi_rot: PositiveFloat | None = Field(None, description="theta variance mapped to k_min_rot, rad^2 (default: largest)")
+
+    @model_validator(mode="after")
+    def _check_order(self) -> "StiffnessSpec":
+        for lo, hi in (("k_min", "k_max"), ("k_min_rot", "k_max_rot"), ("var_lo", "var_hi"), ("var_lo_rot", "var_hi_rot")):
+            a, b = getattr(self, lo), getattr(self, hi)
+            if a is not None and b is not None and b < a:
+                raise ValueError(f"{hi} ({b:g}) must be >= {lo} ({a:g})")
         return self
 
 
@@ -122,6 +156,33 @@ class TiagoBackendSpec(ComponentSpec):
     image_size: tuple[ImageSide, ImageSide] = Field((320, 240), description="frame width, height in pixels")
     admittance: AdmittanceSpec = Field(default_factory=AdmittanceSpec, description="admittance parameters")
     strict_stability: StrictBool = Field(False, description="make a violated admittance stability condition an error")
+    stiffness: StiffnessSpec = Field(default_factory=StiffnessSpec,
+                                     description="leader stiffness: constant, or scheduled from the policy's variance")
+
+    @field_validator("stiffness")
+    @classmethod
+    def _check_schedule(cls, v: StiffnessSpec, info: ValidationInfo) -> StiffnessSpec:
+        """A variance schedule must keep (5.40) with its rise rate (always an error, one line)."""
+        adm = info.data.get("admittance")
+        if v.mode != "variance" or adm is None:  # a broken admittance is reported on its own
+            return v
+        from lfdkit_tiago.stiffness_schedule import schedule_condition
+
+        for label, m, k_f, k_hi, k_lo, rate, unit, sfx in (
+            ("translational", adm.mass, adm.k_min, v.k_max, v.k_min, v.rate, "N/(m s)", ""),
+            ("rotational", adm.inertia, adm.k_min_rot, v.k_max_rot, v.k_min_rot, v.rate_rot, "N m/(rad s)", "_rot"),
+        ):
+            if k_lo < k_f:
+                raise ValueError(f"k_min{sfx} ({k_lo:g}) is below the follower stiffness admittance.k_min{sfx} "
+                                 f"({k_f:g}): the scheduled leader stiffness must not be the more compliant one")
+            lhs, rhs, holds = schedule_condition(m, adm.zeta, k_f, k_hi, adm.c1, adm.c4, rate)
+            if not holds:
+                raise ValueError(
+                    f"{label} variance schedule violates the stability condition (5.40) with its rise rate: "
+                    f"c1 c4 (k_max{sfx} - admittance.k_min{sfx})/4 + rate{sfx} = {lhs:.4g} >= "
+                    f"4 zeta k_min^1.5/(sqrt(m)(1 + 2 zeta^2)) = {rhs:.4g} {unit}; lower k_max{sfx} or rate{sfx}, "
+                    f"or raise admittance.k_min{sfx}")
+        return v
 
     @model_validator(mode="after")
     def _check_times(self) -> "TiagoBackendSpec":
