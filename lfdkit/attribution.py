@@ -47,6 +47,14 @@ from lfdkit.errors import Attribution, ComponentError, LfdkitError, SpecError
 
 #: the outermost stage of the wrappers now open (a nested wrapper reports it)
 _STAGE: ContextVar[str | None] = ContextVar("lfdkit_stage", default=None)
+#: how many component failures (:class:`ComponentError`) were attributed in this context: a
+#: validation that turns them into problem lines still lets ``lfdkit run`` exit with status 3
+_FAILURES: ContextVar[int] = ContextVar("lfdkit_component_failures", default=0)
+
+
+def component_failures() -> int:
+    """The number of :class:`ComponentError` attributed so far in this context."""
+    return _FAILURES.get()
 
 
 def provider(kind: str, name: str) -> tuple[str, str]:
@@ -116,6 +124,7 @@ def attribute(exc: BaseException, stage: str, kind: str, name: str) -> LfdkitErr
     else:
         message = f"{type(exc).__name__}: {one_line(exc)}"
         new = ComponentError(f"{prefix} raised {message}")
+        _FAILURES.set(_FAILURES.get() + 1)
     new.attribution = who
     new.message = message
     return new
@@ -157,4 +166,4 @@ def described(spec: Any) -> tuple[str, str]:
     return str(type(spec).kind), str(spec.type)
 
 
-__all__ = ["attribute", "component_in_traceback", "component_errors", "current_stage", "described", "one_line", "provider"]
+__all__ = ["attribute", "component_failures", "component_in_traceback", "component_errors", "current_stage", "described", "one_line", "provider"]

@@ -39,6 +39,7 @@ import os
 import signal
 import sys
 from pathlib import Path
+from typing import Any
 
 from lfdkit import __version__, _started_as_cli, runfolder
 from lfdkit.errors import ComponentError, LfdkitError, SpecError
@@ -187,6 +188,22 @@ def _claim_previous_run(out: Path | None, allow_existing: bool = False) -> runfo
     return folder if folder.locked else None
 
 
+def _validated_for_run(path: Path, load: Any) -> Any:
+    """The validated task; an invalid one whose problems include a component's failure (an
+    exception from a plugin's code while validating, :mod:`lfdkit.attribution`) is a
+    :class:`ComponentError` with every problem line, so that ``run`` exits with status 3 for it as
+    for any other plugin failure (``validate`` reports it as a problem: exit 1)."""
+    from lfdkit.attribution import component_failures
+
+    before = component_failures()
+    try:
+        return load(path)
+    except SpecError as exc:
+        if component_failures() > before:
+            raise ComponentError("\n".join(exc.problems)) from exc
+        raise
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from lfdkit.executors import from_args
 
@@ -197,7 +214,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from lfdkit.pipeline import run_task
         from lfdkit.spec.validate import load_task_file
 
-        task = load_task_file(args.task)
+        task = _validated_for_run(args.task, load_task_file)
     except BaseException as exc:
         if early is not None:
             interrupted = isinstance(exc, KeyboardInterrupt) or runfolder.interrupt_requested()

@@ -221,11 +221,11 @@ def _score(ctx: RunContext, policy: Any, test: Dataset, alignment: Any = None) -
 def unscorable_metrics(names: list[str], policy: Any) -> dict[str, str]:
     """Metric name -> why it is not computed for ``policy``: those whose ``needs_variance`` is
     True, for a policy that declares ``predicts_variance = False`` (e.g. a DMP)."""
-    if getattr(policy, "predicts_variance", True):
+    if policy.predicts_variance:  # declared by every policy (lfdkit.contracts.Policy)
         return {}
-    return {name: f"not computed: the policy ({getattr(policy, 'type_name', '') or type(policy).__name__}) "
+    return {name: f"not computed: the policy ({type(policy).__name__}) "
                   "predicts no variance (predicts_variance = False) and the metric needs one"
-            for name in names if getattr(metric(name), "needs_variance", False)}
+            for name in names if metric(name).needs_variance}  # lfdkit.contracts.Metric
 
 
 def _summarise(ctx: RunContext, folds: list[tuple[str, dict[str, Any]]], prefix: str = "") -> None:
@@ -307,7 +307,10 @@ def fit_and_score(job: FoldJob) -> dict[str, Any]:
     ctx = _job_context(job.task, job.seed)
     policy = ctx.fit_policy(job.train, job.spec)
     result = _score(ctx, policy, job.test, job.alignment)
-    result["reference"] = getattr(job.alignment, "reference", None) if job.alignment is not None else None
+    from lfdkit.contracts import DescribedAlignment
+
+    described = isinstance(job.alignment, DescribedAlignment)
+    result["reference"] = job.alignment.info().get("reference") if described else None
     return result
 
 

@@ -13,8 +13,10 @@ the expected integrated variance reduction over the region of interest: ``G`` ph
 50) at each ``--region`` value of ``NAME`` (default: every candidate), computed exactly from
 the GP posterior (:mod:`lfdkit.active.variance`). The output folder (default
 ``runs/<task name>-suggest``, an lfdkit run folder) gets ``suggest.json``, ``suggest.csv``,
-``suggest.md`` (the ranking) and ``suggest.png`` (the scores and the current variance along the
-variable).
+``suggest.md`` (the ranking) and ``suggest.png`` (a bar per candidate: its score, the best
+highlighted). It refuses an existing folder that holds files lfdkit did not write (unless
+``--allow-existing``, which keeps them and still never replaces one), and replaces a previous
+suggestion's outputs only once the new ranking is computed. See docs/active-learning.md.
 """
 
 from __future__ import annotations

@@ -287,11 +287,20 @@ class Kernel(ABC):
         A = self._select(as_tensor(X1))
         # X2 is X1 keeps the identity visible to index-dependent kernels (White)
         B = A if X2 is None or X2 is X1 else self._select(as_tensor(X2))
-        return self.forward(A, B)
+        out = self.forward(A, B)
+        if tuple(out.shape) != (A.shape[0], B.shape[0]):  # a kernel's bug, named here (lfdkit.attribution)
+            raise RuntimeError(f"{type(self).__name__}.forward returned shape {tuple(out.shape)} for "
+                               f"{A.shape[0]} x {B.shape[0]} inputs; expected ({A.shape[0]}, {B.shape[0]})")
+        return out
 
     def Kdiag(self, X: ArrayLike) -> torch.Tensor:
         """Differentiable diagonal tensor (n,)."""
-        return self.forward_diag(self._select(as_tensor(X)))
+        A = self._select(as_tensor(X))
+        out = self.forward_diag(A)
+        if tuple(out.shape) != (A.shape[0],):
+            raise RuntimeError(f"{type(self).__name__}.forward_diag returned shape {tuple(out.shape)} for "
+                               f"{A.shape[0]} inputs; expected ({A.shape[0]},)")
+        return out
 
     def __call__(self, X1: ArrayLike, X2: ArrayLike | None = None) -> np.ndarray:
         """The covariance matrix (n1, n2) as a numpy float64 array."""

@@ -125,7 +125,8 @@ class TiagoBackendSpec(ComponentSpec):
     **Returns** a dict of numbers/lists: ``door_angle_deg``, ``door_target_deg``
     (first radius), ``door_error_deg_max``, ``door_radii_m``,
     ``door_angle_deg_per_radius``, ``ee_tracking_rmse_m`` (hand vs policy
-    reference, worst radius), ``peak_force_n``, ``joint_limit_violations``
+    reference, worst radius), ``peak_force_n``, ``force_integral_n_s`` (integral of |F_ext| over
+    the run, worst radius), ``joint_limit_violations``
     (joint-ticks outside the hard limits, all radii), ``wbc_tick_median_ms``,
     ``wbc_tick_p95_ms`` and a few more.
     """
