@@ -147,7 +147,10 @@ def summarise(runs: list[dict], steps: int) -> dict:
                      "full_design_demonstrations": 2 * len(START) + len(CANDIDATES),
                      "full_design_mspe_median": float(np.median([r["full"] for r in runs])),
                      "full_design_mspe_q25": float(np.quantile([r["full"] for r in runs], 0.25)),
-                     "full_design_mspe_q75": float(np.quantile([r["full"] for r in runs], 0.75))}
+                     "full_design_mspe_q75": float(np.quantile([r["full"] for r in runs], 0.75)),
+                     "full_design_region_variance_median": float(np.median([r["full_region_variance"] for r in runs])),
+                     # seeds whose start design (4 demonstrations) already has an MSPE at most the full design's
+                     "seeds_start_at_most_full": int(sum(r["suggest"]["mspe"][0] <= r["full"] for r in runs))}
     for strategy in ("suggest", "random"):
         curves = np.array([r[strategy]["mspe"] for r in runs])  # (seeds, steps + 1)
         ivar = np.array([r[strategy]["region_variance"] for r in runs])
@@ -165,6 +168,10 @@ def summarise(runs: list[dict], steps: int) -> dict:
             "added_to_reach_full_median": med if np.isfinite(med) else None,
             "seeds_reaching_full": int(np.sum(np.isfinite(reach))),
             "added_to_reach_full": [x if np.isfinite(x) else None for x in reach],
+            # the same for the region variance against the full design's
+            "added_to_reach_full_variance": [
+                x if np.isfinite(x) else None for x in
+                (added_to_reach(r[strategy]["region_variance"], r["full_region_variance"]) for r in runs)],
             "chosen_first_seeds": [r[strategy]["chosen"] for r in runs[:3]],
         }
     return summary
@@ -192,6 +199,7 @@ def plot(summary: dict, path: str) -> None:
     axes[0].axhline(summary["full_design_mspe_median"], color="k", ls="--", lw=1,
                     label=f"full design ({summary['full_design_demonstrations']} demos, median)")
     axes[1].set_yscale("log")
+    axes[1].axhline(summary["full_design_region_variance_median"], color="k", ls="--", lw=1)
     axes[0].legend(fontsize=7)
     fig.suptitle(f"door, next radius by lfdkit suggest vs random ({summary['seeds']} seeds)", fontsize=9)
     fig.tight_layout()

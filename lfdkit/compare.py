@@ -178,7 +178,9 @@ def paired_tests(reports: dict[str, dict[str, Any]], metric: str, goal: str | fl
         other = fold_scores(report, metric)
         common = sorted(set(base) & set(other))
         row: dict[str, Any] = {"metric": metric, "best": best, "other": label, "folds": len(common)}
-        if len(common) < MIN_FOLDS:
+        if not other and (report.get("metrics") or {}).get(metric, 0.0) is None:
+            row.update(p=None, note="n/a: the metric is not computed for this method (see its metric_notes)")
+        elif len(common) < MIN_FOLDS:
             row.update(p=None, note=f"{len(common)} common fold(s): fewer than {MIN_FOLDS}, no test")
         else:
             a = loss(np.array([base[k] for k in common]), goal)
@@ -333,6 +335,7 @@ def run_compare(task_path: Path, options: list[str], out: Path | None = None, se
             "methods": [{"label": label, "policy": (m if m is not None else base.policy.to_mapping()),
                          "error": results[label].get("error"),
                          "metrics": results[label].get("metrics", {}),
+                         "metric_notes": results[label].get("details", {}).get("metric_notes", {}),
                          "timings_s": results[label].get("timings_s", {}),
                          "folds": results[label].get("details", {}).get("folds", {})}
                         for label, m in methods],

@@ -300,7 +300,7 @@ def test_online_adaptation_good_options(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("protocol, lines, expected", [
     ("leave_one_out", "  options: {foo: 1}\n",
-     ":17:18: evaluate.options.foo: protocol 'leave_one_out' has no option 'foo' (its options: none)"),
+     ":17:18: evaluate.options.foo: protocol 'leave_one_out' has no option 'foo' (its options: within)"),
     ("leave_one_out", "  stratify: [size]\n",
      ":17:13: evaluate.stratify: protocol 'leave_one_out' does not use 'stratify'; remove it (it would be "
      "ignored); protocols that use it: train_test"),

@@ -46,6 +46,7 @@ def tiny_task(tmp_path: Path) -> Path:
     return tmp_path / "task.yaml"
 
 
+@pytest.mark.slow  # 4 methods x 7 folds plus the final fits: over 10 s
 def test_compare_writes_table_plot_tests_and_failures(tiny_task: Path, tmp_path: Path) -> None:
     out, summary = run_compare(tiny_task, ["gp", "gmr", "dmp", f"broken={tmp_path / 'broken.yaml'}"],
                                out=tmp_path / "cmp", progress=False)
@@ -73,3 +74,6 @@ def test_compare_writes_table_plot_tests_and_failures(tiny_task: Path, tmp_path:
     assert {r["other"] for r in rows} == {"gp", "gmr", "dmp"} - {summary["best"]["rmse"]}
     assert all(r["folds"] == 7 and 0 <= r["p_holm"] <= 1 and isinstance(r["significant"], bool) for r in rows)
     assert "Wilcoxon" in md and "(Holm)" in md
+    nlpd_dmp = next(r for r in summary["tests"]["nlpd"] if r["other"] == "dmp")
+    assert nlpd_dmp["p"] is None and nlpd_dmp["note"].startswith("n/a")
+    assert "predicts no variance" in methods["dmp"]["metric_notes"]["nlpd"]

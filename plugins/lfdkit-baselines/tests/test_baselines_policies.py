@@ -103,3 +103,39 @@ def test_phase_only_and_in_range(kind):
         policy.fit(np.column_stack([X, X]), Y, groups=g)
     with pytest.raises(DataError, match=r"\[0, 1\]"):
         policy.fit(X * 2, Y, groups=g)
+
+
+def _kmp_fit(Y_scale, Y_offset, standardize=True, n_reference=30):
+    X, Y, g = _demos()
+    p = lfdkit.build("policy", {"type": "kmp", "n_reference": n_reference, "standardize": standardize})
+    return p.fit(X, Y * Y_scale + Y_offset, groups=g), X, Y
+
+
+def test_kmp_does_not_depend_on_the_output_units():
+    """lambda_mean multiplies Sigma in output units^2 against a unit-variance, zero-mean kernel: without
+    standardising, the same demonstrations in mm and in m gave different (shrunk) means."""
+    xs = np.linspace(0, 1, 25)[:, None]
+    metres, _, _ = _kmp_fit(1.0, 0.0)
+    mm, _, _ = _kmp_fit(1000.0, 0.0)
+    a, b = metres.predict(xs), mm.predict(xs)
+    np.testing.assert_allclose(b.mean, 1000.0 * a.mean, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(b.var, 1e6 * a.var, rtol=1e-4)
+
+
+def test_kmp_mean_follows_the_demonstrations_far_from_the_origin():
+    """The zero prior mean pulled the KMP mean (4.69) towards 0 where Sigma is large against k = 1."""
+    xs = np.linspace(0, 1, 25)[:, None]
+    fitted, X, Y = _kmp_fit(30.0, 200.0)
+    truth = 200.0 + 30.0 * np.column_stack([np.sin(2 * np.pi * xs[:, 0]), np.cos(np.pi * xs[:, 0])])
+    assert np.max(np.abs(fitted.predict(xs).mean - truth)) < 0.15 * 30.0
+    raw, _, _ = _kmp_fit(30.0, 200.0, standardize=False)
+    assert np.max(np.abs(raw.predict(xs).mean - truth)) > 0.15 * 30.0  # the unstandardised KMP is shrunk
+
+
+def test_kmp_standardised_save_and_reload(tmp_path):
+    fitted, _, _ = _kmp_fit(30.0, 200.0)
+    fitted.save(tmp_path / "kmp")
+    back = lfdkit.load_policy(tmp_path / "kmp")
+    xs = np.linspace(0, 1, 7)[:, None]
+    np.testing.assert_allclose(back.predict(xs).mean, fitted.predict(xs).mean, rtol=1e-10)
+    np.testing.assert_allclose(back.predict(xs).var, fitted.predict(xs).var, rtol=1e-8)
