@@ -77,8 +77,10 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a task: acquire, align, learn, adapt, execute, evaluate, report")
-    r.add_argument("task", type=Path, help="task file (YAML)")
-    r.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<task name>)")
+    r.add_argument("task", type=Path, nargs="+", help="task file (YAML); several: each one is a job of the "
+                   "executor (--jobs N), into OUT/<task name>")
+    r.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<task name>); with "
+                   "several task files, the folder holding one run folder per task (default: runs)")
     r.add_argument("--seed", type=_non_negative_int, default=None, help="override the task's seed (>= 0)")
     r.add_argument("--quiet", action="store_true", help="no progress bars")
     r.add_argument("--allow-existing", action="store_true",
@@ -207,6 +209,9 @@ def _validated_for_run(path: Path, load: Any) -> Any:
 def _cmd_run(args: argparse.Namespace) -> int:
     from lfdkit.executors import from_args
 
+    if len(args.task) > 1:
+        return _run_many(args)
+    args.task = args.task[0]
     executor = from_args(args)  # its options checked before the folder is claimed; starts nothing yet
     early = _claim_previous_run(args.out, args.allow_existing)
     try:
@@ -246,6 +251,52 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     print_summary(report, out)
     return 0
+
+
+def _run_many(args: argparse.Namespace) -> int:
+    """``lfdkit run A.yaml B.yaml ... [--jobs N]``: every task file validated first (all problems
+    at once), then each whole task is one job of the executor (:func:`lfdkit.executors.run_task_job`),
+    into ``OUT/<task name>``; one line per task; exit 0 when all succeeded, else the highest status
+    of the failures (2 user error, 3 plugin failure)."""
+    from lfdkit.executors import TaskJob, from_args, run_task_job
+    from lfdkit.spec.validate import load_task_file
+
+    executor = from_args(args)
+    _set_threads(args.threads)
+    tasks, problems = [], []
+    for path in args.task:
+        try:
+            tasks.append(_validated_for_run(path, load_task_file))
+        except ComponentError as exc:
+            problems.append(str(exc))
+        except SpecError as exc:
+            problems += exc.problems
+    if problems:
+        raise SpecError(problems)
+    names = [t.name for t in tasks]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise SpecError([f"lfdkit run: several task files have the name {', '.join(twice)}: each needs its own "
+                         "run folder OUT/<task name>; rename one (its 'name:')"])
+    parent = args.out if args.out is not None else Path("runs")
+    jobs = [TaskJob(str(path), task, str(parent / task.name), args.seed, args.allow_existing)
+            for path, task in zip(args.task, tasks)]
+    for task in tasks:
+        for line in task._warning_lines:
+            print(line, file=sys.stderr)
+    executor.start()
+    try:
+        results = list(executor.map(run_task_job, jobs))
+    finally:
+        executor.close()
+    status = 0
+    for job, result in zip(jobs, results):
+        if result["error"] is None:
+            print(f"{job.path}: ok -> {job.out}/report.json")
+        else:
+            status = max(status, result["status"])
+            print(f"{job.path}: failed: {result['error']}", file=sys.stderr)
+    return status
 
 
 def _position(line: str) -> tuple[int, int]:

@@ -78,10 +78,14 @@ def _learnt_policy(task_path: Path, seed: int | None) -> tuple[Any, Any, Path]:
     from lfdkit.sweep import build_tasks
 
     (task,) = build_tasks(task_path, [{"evaluate": {"protocol": "none"}, "execute": None, "adapt": [],
-                                       "report.plots": False}])
+                                       "report.plots": False, "report.html": False}])
     tmp = Path(tempfile.mkdtemp(prefix="lfdkit-suggest-"))
-    run_task(task, out=tmp / "run", seed=seed, progress=False)
-    return task, load_policy(tmp / "run" / "policy"), tmp
+    try:
+        run_task(task, out=tmp / "run", seed=seed, progress=False)
+        return task, load_policy(tmp / "run" / "policy"), tmp
+    except BaseException:  # the caller removes it only on success
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def rank(policy: Any, variable: str, candidates: list[Any], region: list[Any], at: dict[str, Any],

@@ -184,7 +184,11 @@ def test_nothing_of_the_users_is_overwritten(letters_task: Path, tmp_path: Path,
 
 
 def test_rerun_replaces_its_own_outputs_and_a_failed_run_keeps_them(
-        letters_task: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        letters_task: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    scratch = tmp_path / "scratch"  # where the policy is fitted (temporary folders)
+    scratch.mkdir()
+    monkeypatch.setattr("tempfile.tempdir", str(scratch))
     out = tmp_path / "run"
     args = [str(letters_task), "--variable", "letter", "--at", "size=2", "--out", str(out)]
     assert _suggest(capsys, *args, "--candidates", "A,C")[0] == 0
@@ -195,3 +199,4 @@ def test_rerun_replaces_its_own_outputs_and_a_failed_run_keeps_them(
     code, _, err = _suggest(capsys, *args, "--candidates", "A,C")
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert [r["value"] for r in json.loads((out / "suggest.json").read_text())["ranking"]] == ["C", "B"]
+    assert list(scratch.iterdir()) == []  # no temporary fit left behind, after success or failure
