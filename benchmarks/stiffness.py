@@ -75,10 +75,13 @@ def main(argv: list[str] | None = None) -> int:
         pipeline._prepare_out(ctx, folder)
         pipeline._learn(ctx)
         cfg = task.execute.model_dump()
+        ec = ctx.execution_context()
+        # no files: the two runs would write the same plot names; only this script's plot is written
+        context = {"outputs": ec.outputs, "attributes": ec.attributes}
         for mode in ("constant", "variance"):
             spec = TiagoBackendSpec(**{**cfg, "stiffness": {**cfg["stiffness"], "mode": mode}, "frames": 0})
             backend = spec.build()
-            metrics = backend.execute(ctx.policy, ctx.execution_context())
+            metrics = backend.execute(ctx.policy, context)
             runs[mode] = (metrics, backend.last_results)
     out = {mode: _summary(m, r) for mode, (m, r) in runs.items()}
     c, v = out["constant"], out["variance"]

@@ -141,6 +141,8 @@ class ExecutionContext:
         rng: the run's random generator (shared with the stages after execute).
         files: where the backend writes its files (:class:`RunOutputs`: registered first).
         progress: one line of progress at a time (``note(text)``), or None.
+        base_dir: the task file's folder, which relative paths in the backend's own settings
+            (e.g. a recording to replay) are resolved against; None outside a task file.
     """
 
     inputs: InputSchema
@@ -150,6 +152,7 @@ class ExecutionContext:
     seed: int = 0
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     progress: Progress | None = None
+    base_dir: Path | None = None
 
     @property
     def out_dir(self) -> Path:

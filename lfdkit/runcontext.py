@@ -94,7 +94,8 @@ class RunContext:
         and outputs, the demonstrations' common attributes, seed, rng, outputs, progress."""
         return ExecutionContext(inputs=self.schema, outputs=tuple(self.task.outputs), files=self.outputs,
                                 attributes=common_attributes(self.raw if self.raw is not None else self.dataset),
-                                seed=self.seed, rng=self.rng, progress=self.progress)
+                                seed=self.seed, rng=self.rng, progress=self.progress,
+                                base_dir=self.task.base_dir)
 
     @property
     def input_names(self) -> list[str]:

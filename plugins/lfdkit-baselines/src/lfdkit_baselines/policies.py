@@ -379,8 +379,6 @@ class KMPPolicy(_PhasePolicy):
     def fit(self, X: np.ndarray, Y: np.ndarray, groups: np.ndarray | None = None) -> "KMPPolicy":
         from lfdkit_baselines.kmp import gmr_reference
 
-        from lfdkit_baselines.kmp import Reference
-
         s, Y = self._check_fit(X, Y)
         self._D = Y.shape[1]
         if self.standardize:
@@ -388,9 +386,10 @@ class KMPPolicy(_PhasePolicy):
             self._offset, self._scale = Y.mean(axis=0), np.where(sd > 0, sd, 1.0)
         else:
             self._offset, self._scale = np.zeros(self._D), np.ones(self._D)
-        raw = gmr_reference(s[:, None], Y, np.linspace(0.0, 1.0, self.n_reference), self.n_components,
-                            seed=self.seed)
-        reference = Reference(raw.x, *self._to_model(raw.mu, raw.Sigma))
+        # the GMR reference is fitted on the standardised outputs as well: EM's k-means++ start on
+        # [phase, y] in mm would see the outputs only, and differently in other units
+        reference = gmr_reference(s[:, None], (Y - self._offset) / self._scale, np.linspace(0.0, 1.0, self.n_reference),
+                                  self.n_components, seed=self.seed)
         lam = self.lambda_cov
         if lam == "auto":
             from lfdkit_baselines.kmp import calibrated_lambda_cov, se_kernel

@@ -15,14 +15,19 @@ from lfdkit.plugin import DataError, Demonstration, write_npz
 from lfdkit_xsens.teleop_spec import TeleopMotionSpec, TeleopSpec
 
 
-def _motion(m: TeleopMotionSpec):
+def _motion(m: TeleopMotionSpec, base_dir: Path | None = None):
     from lfdkit_xsens import motion as gen
     from lfdkit_xsens.commands import load_motion
 
     if m.recording is not None:
         path = Path(m.recording)
         if not path.is_absolute():
-            raise DataError(f"teleop: recording {m.recording!r} must be an absolute path")
+            if base_dir is None:
+                raise DataError(f"teleop: recording {m.recording!r} is relative and there is no task file "
+                                "folder to resolve it against; give an absolute path")
+            path = Path(base_dir) / path
+        if not path.is_file():
+            raise DataError(f"teleop: recording {path}: no such file")
         return load_motion(path)
     model = gen.HumanModel(m.height_m)
     if m.generate == "spiral":
@@ -54,7 +59,7 @@ class TeleopBackend:
         metrics: dict[str, Any] = {"load_average_1min_start": os.getloadavg()[0]}
         worst_p99, missed, ticks = 0.0, 0.0, 0.0
         for m in self.spec.motions:
-            motion = _motion(m)
+            motion = _motion(m, context.base_dir)
             push = None if m.push is None else Push(m.push.start_s, m.push.duration_s, tuple(m.push.force_n))
             cfg = TeleopConfig(realtime=self.spec.realtime, push=push, side=self.spec.side)
             log, _corr = run_teleop(motion, cfg)

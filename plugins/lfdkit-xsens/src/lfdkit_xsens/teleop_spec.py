@@ -37,7 +37,8 @@ class PushSpec(BaseModel):
 class TeleopMotionSpec(BaseModel):
     model_config = ConfigDict(extra="forbid")
     generate: Literal["spiral", "walk"] | None = Field(None, description="a generated motion")
-    recording: str | None = Field(None, description="or an absolute path of a .mvnx / .npz Xsens recording")
+    recording: str | None = Field(None, description="or a .mvnx / .npz Xsens recording (a relative path is "
+                                     "taken from the task file's folder)")
     duration_s: PositiveFloat | None = Field(None, description="of a generated motion (spiral 10, walk 20)")
     height_m: PositiveFloat = Field(1.75, description="body height of a generated motion, m")
     push: PushSpec | None = Field(None, description="a scripted push on the end-effector")
