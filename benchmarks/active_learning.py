@@ -27,6 +27,9 @@ phase of a demonstration is t / t_end (no alignment), 40 samples each, as the ta
     python benchmarks/active_learning.py [--seeds 20] [--steps 8] [--jobs J]
         [--save runs.json] [--load runs.json] [--plot docs/img/active_learning.png]
 
+``--floor`` adds the part of the held-out MSPE that no design removes (each held-out
+demonstration predicted by the mean of 30 other demonstrations at its radius).
+
 Prints one JSON line: per strategy the median and quartiles over the seeds of the MSPE and of
 the region variance after each addition, and the additions needed to reach the full design.
 ``--save`` writes every seed's curves after each finished seed (a run cut short keeps them);
@@ -135,6 +138,18 @@ def run_seed(seed: int, steps: int) -> dict:
     return out
 
 
+def floor_mspe(seed: int, many: int = 30) -> float:
+    """The part of the held-out MSPE that no design removes: each held-out demonstration
+    predicted by the mean of ``many`` other demonstrations at its radius (teacher seeds
+    ``20000 + seed``, which neither training nor held-out demonstrations use), same phases and
+    scale as :func:`mspe`."""
+    test = [demo(r, 10_000 + seed, 0, samples=100) for r in CANDIDATES]
+    _, Y, _ = design(test)
+    means = [design([demo(r, 20_000 + seed, k, samples=100) for k in range(many)])[1]
+             .reshape(many, 100, len(OUTPUTS)).mean(axis=0) for r in CANDIDATES]
+    return float(np.mean(((Y - np.vstack(means)) / Y.std(axis=0)) ** 2))
+
+
 def added_to_reach(curve: list[float], target: float) -> float:
     """Demonstrations added until the MSPE is at most ``target`` (inf: not within the steps)."""
     hit = np.flatnonzero(np.asarray(curve) <= target)
@@ -199,8 +214,13 @@ def plot(summary: dict, path: str) -> None:
     axes[0].axhline(summary["full_design_mspe_median"], color="k", ls="--", lw=1,
                     label=f"full design ({summary['full_design_demonstrations']} demos, median)")
     axes[1].set_yscale("log")
-    axes[1].axhline(summary["full_design_region_variance_median"], color="k", ls="--", lw=1)
+    axes[1].axhline(summary["full_design_region_variance_median"], color="k", ls="--", lw=1,
+                    label="full design (median)")
+    if "floor_mspe_median" in summary:
+        axes[0].axhline(summary["floor_mspe_median"], color="0.5", ls=":", lw=1.2,
+                        label="floor: mean of 30 demos per radius (median)")
     axes[0].legend(fontsize=7)
+    axes[1].legend(fontsize=7)
     fig.suptitle(f"door, next radius by lfdkit suggest vs random ({summary['seeds']} seeds)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -215,6 +235,7 @@ def main() -> None:
     ap.add_argument("--save", default=None, help="write every seed's curves (JSON) here")
     ap.add_argument("--load", default=None, help="summarise/plot the curves saved by --save (no run)")
     ap.add_argument("--plot", default=None, help="write the learning curves (PNG) here")
+    ap.add_argument("--floor", action="store_true", help="also the irreducible MSPE per seed (floor_mspe)")
     args = ap.parse_args()
     t0 = time.perf_counter()
     if args.load:
@@ -233,6 +254,10 @@ def main() -> None:
                 if args.save:  # after every seed, so that a run cut short keeps what it finished
                     Path(args.save).write_text(json.dumps({"steps": steps, "runs": runs}) + "\n")
     summary = summarise(runs, steps)
+    if args.floor:
+        floors = [floor_mspe(r["seed"]) for r in runs]
+        summary["floor_mspe"] = [round(f, 5) for f in floors]
+        summary["floor_mspe_median"] = float(np.median(floors))
     if args.plot:
         plot(summary, args.plot)
     summary["wall_s"] = round(time.perf_counter() - t0, 1)

@@ -255,10 +255,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _run_many(args: argparse.Namespace) -> int:
     """``lfdkit run A.yaml B.yaml ... [--jobs N]``: every task file validated first (all problems
-    at once), then each whole task is one job of the executor (:func:`lfdkit.executors.run_task_job`),
+    at once), then each whole task is one job of the executor (:func:`lfdkit.batch.run_task_job`),
     into ``OUT/<task name>``; one line per task; exit 0 when all succeeded, else the highest status
     of the failures (2 user error, 3 plugin failure)."""
-    from lfdkit.executors import TaskJob, from_args, run_task_job
+    from lfdkit.batch import TaskJob, run_task_job
+    from lfdkit.executors import from_args
     from lfdkit.spec.validate import load_task_file
 
     executor = from_args(args)

@@ -13,8 +13,10 @@ the expected integrated variance reduction over the region of interest: ``G`` ph
 50) at each ``--region`` value of ``NAME`` (default: every candidate), computed exactly from
 the GP posterior (:mod:`lfdkit.active.variance`). The output folder (default
 ``runs/<task name>-suggest``, an lfdkit run folder) gets ``suggest.json``, ``suggest.csv``,
-``suggest.md`` (the ranking) and ``suggest.png`` (the scores and the current variance along the
-variable).
+``suggest.md`` (the ranking) and ``suggest.png`` (a bar per candidate: its score, the best
+highlighted). It refuses an existing folder that holds files lfdkit did not write (unless
+``--allow-existing``, which keeps them and still never replaces one), and replaces a previous
+suggestion's outputs only once the new ranking is computed. See docs/active-learning.md.
 """
 
 from __future__ import annotations
@@ -31,6 +33,10 @@ import numpy as np
 
 from lfdkit.errors import DataError, SpecError
 
+#: most rows of one joint prediction (region phases x region values + candidate samples): its
+#: (m, n, n) float64 covariance is 8 m n^2 bytes (~0.6 GB for 3 outputs at 5000)
+MAX_JOINT_ROWS = 5000
+
 
 def _values(text: str, var: Any, where: str) -> list[Any]:
     """Comma-separated values of the input ``var`` (numbers for real/integer, level names)."""
@@ -41,7 +47,10 @@ def _values(text: str, var: Any, where: str) -> list[Any]:
         levels = list(var.levels or ())
         bad = [t for t in items if t not in levels]
         if bad:
-            raise SpecError([f"{where}: {bad} are not levels of {var.name!r} ({', '.join(levels)})"])
+            raise SpecError([f"{where}: {', '.join(map(repr, bad))} {'is not a level' if len(bad) == 1 else 'are not levels'} "
+                             f"of {var.name!r} (its levels: {', '.join(levels)})"])
+        if len(set(items)) != len(items):
+            raise SpecError([f"{where}: a value is given twice"])
         return items
     out: list[Any] = []
     for t in items:
@@ -69,10 +78,14 @@ def _learnt_policy(task_path: Path, seed: int | None) -> tuple[Any, Any, Path]:
     from lfdkit.sweep import build_tasks
 
     (task,) = build_tasks(task_path, [{"evaluate": {"protocol": "none"}, "execute": None, "adapt": [],
-                                       "report.plots": False}])
+                                       "report.plots": False, "report.html": False}])
     tmp = Path(tempfile.mkdtemp(prefix="lfdkit-suggest-"))
-    run_task(task, out=tmp / "run", seed=seed, progress=False)
-    return task, load_policy(tmp / "run" / "policy"), tmp
+    try:
+        run_task(task, out=tmp / "run", seed=seed, progress=False)
+        return task, load_policy(tmp / "run" / "policy"), tmp
+    except BaseException:  # the caller removes it only on success
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def rank(policy: Any, variable: str, candidates: list[Any], region: list[Any], at: dict[str, Any],
@@ -128,7 +141,7 @@ def _plot(path: Path, variable: str, rows: list[dict[str, Any]], outputs: list[s
 
 def run_suggest(task_path: Path, variable: str, candidates_text: str, region_text: str | None,
                 at_texts: list[str], samples: int | None, grid: int, out: Path | None,
-                seed: int | None) -> tuple[Path, list[dict[str, Any]]]:
+                seed: int | None, allow_existing: bool = False) -> tuple[Path, list[dict[str, Any]]]:
     from lfdkit.runfolder import RunFolder
     from lfdkit.spec.validate import load_task_file
 
@@ -149,22 +162,31 @@ def run_suggest(task_path: Path, variable: str, candidates_text: str, region_tex
         name, sep, value = text.partition("=")
         if not sep or name not in inputs or name in ("phase", variable):
             raise SpecError([f"--at {text!r}: expected OTHER=VALUE for another task input"])
-        at[name] = _values(value, inputs[name], f"--at {name}")[0]
+        given = _values(value, inputs[name], f"--at {name}")
+        if len(given) != 1:
+            raise SpecError([f"--at {text!r}: one value of {name!r} (the demonstrations are ranked at one setting of it)"])
+        if name in at:
+            raise SpecError([f"--at {name}: given twice"])
+        at[name] = given[0]
     others = [n for n, v in inputs.items() if n not in ("phase", variable) and n not in at]
     if others:
         raise SpecError([f"--at: give a value of every other task input ({', '.join(others)})"])
     samples = samples if samples is not None else (base.resample or 50)
     if samples < 2 or grid < 2:
         raise SpecError(["--samples and --grid must be at least 2"])
+    rows = len(region) * grid + samples
+    if rows > MAX_JOINT_ROWS:
+        raise SpecError([f"--region x --grid + --samples: {rows} joint prediction rows (more than "
+                         f"{MAX_JOINT_ROWS}, whose covariance would not fit in memory); give fewer"])
     out = out if out is not None else Path("runs") / f"{base.name}-suggest"
-    folder = RunFolder(out, task=f"suggestions for {base.name}")
-    with folder.session():
-        folder.prepare()
+    folder = RunFolder(out, task=f"suggestions for {base.name}", allow_existing=allow_existing)
+    with folder.session():  # refuses a folder lfdkit must not write into before any work
         task, policy, tmp = _learnt_policy(task_path, seed)
         try:
             rows = rank(policy, variable, candidates, region, at, samples, grid)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+        folder.prepare()  # only now are a previous suggestion's outputs replaced
         outputs = list(task.outputs)
         summary = {"task": base.name, "variable": variable, "candidates": candidates, "region": region, "at": at,
                    "samples_per_demonstration": samples, "region_phases": grid, "outputs": outputs,
@@ -202,11 +224,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--grid", type=int, default=50, help="phases of the region per value (default 50)")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default runs/<task>-suggest)")
     parser.add_argument("--seed", type=int, default=None, help="override the task's seed")
+    parser.add_argument("--allow-existing", action="store_true",
+                        help="write into an existing folder that holds other files (they are kept)")
 
 
 def run(args: argparse.Namespace) -> int:
     out, rows = run_suggest(args.task, args.variable, args.candidates, args.region, args.at, args.samples,
-                            args.grid, args.out, args.seed)
+                            args.grid, args.out, args.seed, args.allow_existing)
     print((out / "suggest.md").read_text(encoding="utf-8"))
     print(f"wrote {out / 'suggest.json'}, {out / 'suggest.csv'}, {out / 'suggest.md'}, {out / 'suggest.png'}")
     return 0

@@ -38,8 +38,8 @@ def tiny_task(tmp_path: Path) -> Path:
     folder.mkdir()
     rng = np.random.default_rng(3)
     for k in range(7):  # 7 folds: enough for a paired Wilcoxon test at 0.05
-        t = np.linspace(0, 1, 40)
-        y = np.sin(2 * np.pi * t) * (1 + 0.05 * rng.standard_normal()) + 0.02 * rng.standard_normal(40)
+        t = np.linspace(0, 1, 25)  # 6 x 25 training samples: fewer than the broken GMR's 200 components
+        y = np.sin(2 * np.pi * t) * (1 + 0.05 * rng.standard_normal()) + 0.02 * rng.standard_normal(25)
         write_npz(Demonstration(name=f"d{k}", t=t, channels={"y": y}), folder / f"d{k}.npz")
     (tmp_path / "task.yaml").write_text(TASK)
     (tmp_path / "broken.yaml").write_text("type: gmr\nn_components: 200\n")  # more components than samples
