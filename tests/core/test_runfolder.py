@@ -89,7 +89,8 @@ def test_allow_existing_writes_beside_foreign_files_and_never_deletes_them(task_
         assert set(after) - set(before) >= {RUN_MARKER, "report.json", "policy", "policy/arrays.npz"}
         assert_clean(proj)
     recorded = set(marker(proj)["files"])
-    assert recorded == {"report.json", "policy/policy.json", "policy/arrays.npz", "policy/inputs.json"}
+    assert recorded == {"report.json", "report.html", "policy/policy.json", "policy/arrays.npz",
+                        "policy/inputs.json"}
 
 
 def test_changed_outputs_are_kept_and_never_replaced(run_folder: Path, task_file: Path) -> None:
@@ -284,7 +285,7 @@ def test_interrupted_rerun_leaves_no_report_and_no_half_written_output(run_folde
         assert stage == "_learn"
     monkeypatch.undo()
     lfdkit.run(task_file, out=run_folder)  # and the folder is reused
-    assert sorted(os.listdir(run_folder)) == [RUN_MARKER, "policy", "report.json"]
+    assert sorted(os.listdir(run_folder)) == [RUN_MARKER, "policy", "report.html", "report.json"]
 
 
 def test_leftovers_of_a_killed_run_are_removed(run_folder: Path, task_file: Path) -> None:

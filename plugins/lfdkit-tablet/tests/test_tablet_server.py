@@ -22,7 +22,8 @@ PAYLOAD = {"variables": {"letter": "C", "size": 2}, "pointer_type": "mouse",
 
 @pytest.fixture
 def server(tmp_path):
-    session = Session(out=tmp_path, variables=(parse_variable("letter=C,S"), parse_variable("size=2,3")),
+    (tmp_path / "letters").mkdir()
+    session = Session(out=tmp_path / "letters", variables=(parse_variable("letter=C,S"), parse_variable("size=2,3")),
                       max_bytes=10_000)
     srv = CaptureServer(session)
     srv.start()
@@ -50,16 +51,17 @@ def _request(srv, method="POST", path=API_PATH, body=None, token=True, origin=Tr
 
 
 def test_saves_with_server_made_names_and_never_overwrites(server, tmp_path):
+    out = server.session.out
     foreign = Demonstration(name="mine", t=[0.0, 1.0], channels={"x": [1.0, 2.0]})
-    write_npz(foreign, tmp_path / "C-2-001.npz")  # a file the user already has
-    before = (tmp_path / "C-2-001.npz").read_bytes()
+    write_npz(foreign, out / "C-2-001.npz")  # a file the user already has
+    before = (out / "C-2-001.npz").read_bytes()
     status, body = _request(server)
     assert status == 201, body
     assert json.loads(body)["saved"] == "C-2-002.npz"
     status, body = _request(server)
     assert json.loads(body)["saved"] == "C-2-003.npz"
-    assert (tmp_path / "C-2-001.npz").read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["C-2-001.npz", "C-2-002.npz", "C-2-003.npz"]
+    assert (out / "C-2-001.npz").read_bytes() == before
+    assert sorted(p.name for p in out.iterdir()) == ["C-2-001.npz", "C-2-002.npz", "C-2-003.npz"]
 
 
 @pytest.mark.parametrize("kw, status", [
@@ -69,16 +71,18 @@ def test_saves_with_server_made_names_and_never_overwrites(server, tmp_path):
     ({"headers": {"Content-Type": "text/plain"}}, 415),
 ])
 def test_refused_requests_write_nothing(server, tmp_path, kw, status):
+    out = server.session.out
     got, body = _request(server, **kw)
     assert got == status, body
-    assert not list(tmp_path.iterdir())
+    assert not list(out.iterdir())
 
 
 def test_request_size_is_limited_before_reading(server, tmp_path):
+    out = server.session.out
     big = dict(PAYLOAD, strokes=[[[1.0, 2.0, float(i), 0.5, 0, 0] for i in range(2000)]])
     got, body = _request(server, body=big)
     assert got == 413 and b"larger than" in body
-    assert not list(tmp_path.iterdir())
+    assert not list(out.iterdir())
 
 
 def test_page_needs_the_token(server):
@@ -90,14 +94,15 @@ def test_page_needs_the_token(server):
 
 
 def test_interface_reads_the_folder(server, tmp_path):
+    out = server.session.out
     for letter in ("C", "S"):
         _request(server, body=dict(PAYLOAD, variables={"letter": letter, "size": 3}))
-    demos = TabletSource(folders=(str(tmp_path),)).load()
+    demos = TabletSource(folders=(str(out),)).load()
     assert [d.name for d in demos] == ["C-3-001", "S-3-001"]
     assert [d.attrs["letter"] for d in demos] == ["C", "S"]
     np.testing.assert_allclose(demos[0]["x"][-1], 0.0)
-    built = lfdkit.build("interface", {"type": "tablet", "folders": [tmp_path.name], "resample": 5})
-    assert all(len(d.t) == 5 for d in built.load(base_dir=tmp_path.parent))
+    built = lfdkit.build("interface", {"type": "tablet", "folders": ["letters"], "resample": 5})
+    assert all(len(d.t) == 5 for d in built.load(base_dir=tmp_path))
 
 
 def test_interface_contract(server, tmp_path):
@@ -105,7 +110,7 @@ def test_interface_contract(server, tmp_path):
 
     _request(server)
     _request(server, body=dict(PAYLOAD, variables={"letter": "S", "size": 3}))
-    demos = check_interface({"type": "tablet", "folders": [tmp_path.name]}, base_dir=tmp_path.parent)
+    demos = check_interface({"type": "tablet", "folders": ["letters"]}, base_dir=tmp_path)
     assert len(demos) == 2
 
 

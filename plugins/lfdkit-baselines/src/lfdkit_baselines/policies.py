@@ -388,8 +388,8 @@ class KMPPolicy(_PhasePolicy):
             self._offset, self._scale = np.zeros(self._D), np.ones(self._D)
         # the GMR reference is fitted on the standardised outputs as well: EM's k-means++ start on
         # [phase, y] in mm would see the outputs only, and differently in other units
-        reference = gmr_reference(s[:, None], (Y - self._offset) / self._scale, np.linspace(0.0, 1.0, self.n_reference),
-                                  self.n_components, seed=self.seed)
+        reference = gmr_reference(s[:, None], (Y - self._offset) / self._scale,
+                                  np.linspace(0.0, 1.0, self.n_reference), self.n_components, seed=self.seed)
         lam = self.lambda_cov
         if lam == "auto":
             from lfdkit_baselines.kmp import calibrated_lambda_cov, se_kernel
