@@ -174,6 +174,7 @@ def test_failed_run_into_a_previous_run_folder(task_file: Path, tmp_path: Path) 
     res = lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet")
     assert_user_error(res, "the training set is empty")
     assert not (out / "report.json").exists() and not (out / "policy.png").exists()
+    assert not (out / "report.html").exists()  # the previous run's page goes with its report
     assert (out / "policy").is_dir() and (out / "notes.txt").read_text() == "mine"
     marker = json.loads((out / ".lfdkit-run.json").read_text())
     assert marker["artifacts"] == ["policy/"]
@@ -181,8 +182,9 @@ def test_failed_run_into_a_previous_run_folder(task_file: Path, tmp_path: Path) 
     res = lfdkit_cli("run", str(task_file), "--out", str(out), "--quiet")
     assert res.returncode == 0, res.stderr
     report = json.loads((out / "report.json").read_text())
-    assert report["artifacts"] == ["policy/"]
-    assert sorted(p.name for p in out.iterdir()) == [".lfdkit-run.json", "notes.txt", "policy", "report.json"]
+    assert report["artifacts"] == ["policy/", "report.html"]
+    assert sorted(p.name for p in out.iterdir()) == [".lfdkit-run.json", "notes.txt", "policy", "report.html",
+                                                    "report.json"]
 
 
 @pytest.mark.slow
