@@ -269,6 +269,11 @@ class ViaPoints:
                                 "its own rule takes no correlation between them (leave 'correlation' out)")
             assert via.inputs is not None and via.variance is not None
             return policy.with_via_points(via.inputs, via.outputs, via.variance)
+        assert via.inputs is not None
+        if policy.predict(via.inputs, full_cov=True).cov is None:  # e.g. GMR: no joint predictive
+            raise DataError(f"via-points: a {type(policy).__name__} gives no covariance between two inputs "
+                            "(predict(full_cov=True).cov is None), which conditioning on via-points needs; "
+                            "use a GP policy, or a movement primitive with its own via-point rule (promp, kmp)")
         return ViaPointPolicy(policy, via)
 
     def check_widths(self, policy: Any) -> None:

@@ -139,3 +139,34 @@ def test_kmp_standardised_save_and_reload(tmp_path):
     xs = np.linspace(0, 1, 7)[:, None]
     np.testing.assert_allclose(back.predict(xs).mean, fitted.predict(xs).mean, rtol=1e-10)
     np.testing.assert_allclose(back.predict(xs).var, fitted.predict(xs).var, rtol=1e-8)
+
+
+@pytest.mark.parametrize("kind", ["promp", "kmp"])
+def test_via_points_adaptation_uses_the_methods_own_rule_and_reloads(kind, tmp_path):
+    """The task file's ``adapt: [{type: via_points, ...}]`` on a ProMP/KMP gives the method's own
+    conditioning (a policy of the same type), which saves and reloads bit for bit."""
+    X, Y, g = _demos()
+    policy = lfdkit.build("policy", {"type": kind}).fit(X, Y, groups=g)
+    op = lfdkit.build("adaptation", {"type": "via_points", "variance": 1e-6,
+                                     "points": [{"input": 0.3, "output": [1.5, 0.2]}]})
+    adapted = op.apply(policy)
+    assert type(adapted) is type(policy) and adapted is not policy
+    direct = policy.with_via_points(np.array([[0.3]]), np.array([[1.5, 0.2]]), np.full((1, 2), 1e-6))
+    s = np.linspace(0, 1, 11)[:, None]
+    np.testing.assert_array_equal(adapted.predict(s).mean, direct.predict(s).mean)
+    np.testing.assert_allclose(adapted.predict(np.array([[0.3]])).mean, [[1.5, 0.2]], atol=5e-3)
+    adapted.save(tmp_path / "p")
+    again = lfdkit.load_policy(tmp_path / "p")
+    np.testing.assert_array_equal(again.predict(s).mean, adapted.predict(s).mean)
+    np.testing.assert_array_equal(again.predict(s).var, adapted.predict(s).var)
+    with pytest.raises(DataError, match="independent via-points"):
+        lfdkit.build("adaptation", {"type": "via_points", "correlation": {"type": "se", "lengthscale": 0.1},
+                                    "points": [{"input": 0.3, "output": [1.5, 0.2]}]}).apply(policy)
+
+
+def test_gmr_has_no_via_points(tmp_path):
+    X, Y, g = _demos()
+    policy = lfdkit.build("policy", {"type": "gmr"}).fit(X, Y, groups=g)
+    op = lfdkit.build("adaptation", {"type": "via_points", "points": [{"input": 0.3, "output": [1.5, 0.2]}]})
+    with pytest.raises(DataError, match="no covariance between two inputs"):
+        op.apply(policy)
