@@ -29,7 +29,7 @@
 # Named splits refit the task's policy and every variant: interpolation (train sizes 3, 5; test
 # size 4) and extrapolation (train sizes 5, 6; test size 4), thesis figure 6.34 b-c.
 # Measured (seed 0) in docs/kernels.md. 25 fits with 4 restarts each (the final policy, then 8 designs
-# x 3 splits): about 30 min on 2 shared cores; on a busy machine run it with OMP_NUM_THREADS=1
+# x 3 splits): 4 min 46 s on an idle 2-core machine (2026-12-18; 30 min when 8 sessions shared it)
 # (torch's 2 threads were ~80x slower under contention).
 name: letters
 description: learning to write, letters x sizes, product / sum / ANOVA kernels (thesis 6.6.2)
