@@ -30,7 +30,7 @@
 # size 4) and extrapolation (train sizes 5, 6; test size 4), thesis figure 6.34 b-c.
 # Measured (seed 0) in docs/kernels.md. 25 fits with 4 restarts each (the final policy, then 8 designs
 # x 3 splits): 4 min 46 s on an idle 2-core machine (2026-12-18; 30 min when 8 sessions shared it)
-# (torch's 2 threads were ~80x slower under contention).
+# (one thread is the default: torch's 2 threads were ~80x slower under contention).
 name: letters
 description: learning to write, letters x sizes, product / sum / ANOVA kernels (thesis 6.6.2)
 seed: 0
