@@ -23,7 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+import torch
+
+from lfdkit.gp.linalg import cho_solve, safe_cholesky
 
 
 @dataclass(frozen=True)
@@ -34,17 +36,6 @@ class Reduction:
     score: float
     current: np.ndarray
     reduction: np.ndarray
-
-
-def _factor(A: np.ndarray) -> tuple[np.ndarray, bool]:
-    A = 0.5 * (A + A.T)
-    scale = float(np.mean(np.diag(A))) or 1.0
-    for jitter in (0.0, 1e-12, 1e-10, 1e-8, 1e-6):
-        try:
-            return cho_factor(A + jitter * scale * np.eye(len(A)), lower=True)
-        except np.linalg.LinAlgError:
-            continue
-    raise np.linalg.LinAlgError("the candidate's predictive covariance is not positive definite")
 
 
 def integrated_variance_reduction(latent_cov: np.ndarray, noise_var: np.ndarray, n_region: int) -> Reduction:
@@ -64,7 +55,9 @@ def integrated_variance_reduction(latent_cov: np.ndarray, noise_var: np.ndarray,
         S_RR_diag = np.diag(S)[:R]
         S_RC = S[:R, R:]
         S_CC = S[R:, R:] + np.diag(noise_var[R:, j])
-        V = cho_solve(_factor(S_CC), S_RC.T)  # (C, R): (S_CC + N_c)^-1 S_CR, Cholesky with jitter
+        L = safe_cholesky(torch.as_tensor(0.5 * (S_CC + S_CC.T), dtype=torch.float64),
+                          what=f"candidate covariance of output {j}")
+        V = cho_solve(L, torch.as_tensor(S_RC.T, dtype=torch.float64)).numpy()  # (C, R): (S_CC + N_c)^-1 S_CR
         current[j] = float(np.mean(np.maximum(S_RR_diag, 0.0)))
         reduction[j] = float(np.mean(np.maximum(np.einsum("rc,cr->r", S_RC, V), 0.0)))
     frac = np.where(current > 0, reduction / np.where(current > 0, current, 1.0), 0.0)

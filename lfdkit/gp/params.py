@@ -20,16 +20,9 @@ from typing import Any, Protocol, Sequence
 import numpy as np
 import torch
 
+from lfdkit.gp.paramcheck import BOUNDS_RTOL, DEFAULT_BOUNDS, TRANSFORMS, check_parameter  # noqa: F401
+
 DTYPE = torch.float64
-
-TRANSFORMS = ("exp", "softplus")
-
-#: Default box on positive values, as scikit-learn's ``(1e-5, 1e5)``.
-DEFAULT_BOUNDS: tuple[float, float] = (1e-5, 1e5)
-
-#: Relative slack of the initial-value check against the bounds: a value saved at a bound goes
-#: through ``transform(inverse(bound))`` and may come back a few ulps outside it.
-BOUNDS_RTOL = 1e-9
 
 
 class Prior(Protocol):
@@ -83,22 +76,7 @@ class Parameter:
         prior: Prior | None = None,
         name: str | None = None,
     ):
-        what = "hyperparameter" if name is None else f"hyperparameter {name!r}"
-        if transform not in TRANSFORMS:
-            raise ValueError(f"unknown transform {transform!r}; use one of {TRANSFORMS}")
-        v = np.asarray(value, dtype=np.float64)
-        if v.ndim > 1:
-            raise ValueError("a Parameter is a scalar or a vector")
-        if not np.all(np.isfinite(v)) or np.any(v <= 0):
-            raise ValueError(f"{what} needs finite values > 0, got {value!r}")
-        lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS
-        if not (0 <= lo < hi):
-            raise ValueError(f"bounds of {what} must satisfy 0 <= lower < upper, got {bounds!r}")
-        outside = (v < lo * (1 - BOUNDS_RTOL)) | (v > hi * (1 + BOUNDS_RTOL))
-        if np.any(outside):
-            bad = v.tolist() if v.ndim == 0 else [float(x) for x in v[outside]]
-            raise ValueError(f"{what}: initial value {bad} lies outside its bounds [{lo:g}, {hi:g}]; "
-                             f"give a value inside them or widen the bounds")
+        v, lo, hi = check_parameter(value, transform, bounds, name)
         self.transform = transform
         self.bounds = (float(lo), float(hi))
         self.fixed = bool(fixed)

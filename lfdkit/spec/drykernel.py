@@ -27,37 +27,17 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from lfdkit.gp.paramcheck import BOUNDS_RTOL, DEFAULT_BOUNDS, TRANSFORMS, check_parameter  # noqa: F401
+
 #: Spec type -> (class name in messages, hyperparameters in the order the kernel declares them).
 _STATIONARY: dict[str, tuple[str, tuple[str, ...]]] = {
     "se": ("SE", ("lengthscale", "variance")),
     "matern": ("Matern", ("lengthscale", "variance")),
     "rq": ("RationalQuadratic", ("lengthscale", "variance", "alpha")),
 }
-#: The same as :data:`lfdkit.gp.params.TRANSFORMS`, ``DEFAULT_BOUNDS`` and ``BOUNDS_RTOL`` (a test
-#: compares them; that module imports torch).
-TRANSFORMS = ("exp", "softplus")
-DEFAULT_BOUNDS: tuple[float, float] = (1e-5, 1e5)
-BOUNDS_RTOL = 1e-9
-
-
 def _check_parameter(name: str, value: Any, transform: str, bounds: tuple[float, float] | None) -> None:
     """The checks of ``Parameter(value, transform=, bounds=, name=)``; ``ValueError`` as it raises."""
-    what = f"hyperparameter {name!r}"
-    if transform not in TRANSFORMS:
-        raise ValueError(f"unknown transform {transform!r}; use one of {TRANSFORMS}")
-    v = np.asarray(value, dtype=np.float64)
-    if v.ndim > 1:
-        raise ValueError("a Parameter is a scalar or a vector")
-    if not np.all(np.isfinite(v)) or np.any(v <= 0):
-        raise ValueError(f"{what} needs finite values > 0, got {value!r}")
-    lo, hi = bounds if bounds is not None else DEFAULT_BOUNDS
-    if not (0 <= lo < hi):
-        raise ValueError(f"bounds of {what} must satisfy 0 <= lower < upper, got {bounds!r}")
-    outside = (v < lo * (1 - BOUNDS_RTOL)) | (v > hi * (1 + BOUNDS_RTOL))
-    if np.any(outside):
-        bad = v.tolist() if v.ndim == 0 else [float(x) for x in v[outside]]
-        raise ValueError(f"{what}: initial value {bad} lies outside its bounds [{lo:g}, {hi:g}]; "
-                         f"give a value inside them or widen the bounds")
+    check_parameter(value, transform, bounds, name)
 
 
 class DryStationary:
